@@ -1,0 +1,60 @@
+#pragma once
+// Parallel execution of kernel passes over blocks of Morton-contiguous cells (DESIGN.md
+// "Stages and the graph"). A pass writes only the particles of the cells it is given, so any
+// split gives the same bits; TBB decides how blocks map onto threads.
+
+#include "biosph/kernels/gather.hpp"
+
+#include <oneapi/tbb/blocked_range.h>
+#include <oneapi/tbb/enumerable_thread_specific.h>
+#include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/parallel_for.h>
+#include <oneapi/tbb/parallel_reduce.h>
+
+#include <algorithm>
+#include <cstddef>
+#include <limits>
+#include <memory>
+
+namespace biosph::graph {
+
+/// Default number of cells per task: with ~27 particles per cell and ~100 neighbours each, a
+/// block of 16 cells is ~40k pair batches, far above TBB's per-task overhead.
+inline constexpr std::size_t default_cell_grain = 16;
+
+/// Runs pass(kernels::CellBlock) over the cells [0, n_cells) in parallel blocks.
+template <class Pass>
+void for_each_cell_block(std::size_t n_cells, Pass&& pass, std::size_t grain = default_cell_grain) {
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_cells, std::max<std::size_t>(grain, 1)),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      pass(kernels::CellBlock{r.begin(), r.end()});
+                    });
+}
+
+/// max over [0, n) of block_max(begin, end), computed in parallel blocks (exact in any order).
+template <class T, class BlockMax>
+T parallel_max(std::size_t n, BlockMax&& block_max, std::size_t grain = 4096) {
+  return tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, n, std::max<std::size_t>(grain, 1)),
+      std::numeric_limits<T>::lowest(),
+      [&](const tbb::blocked_range<std::size_t>& r, T m) {
+        return std::max(m, block_max(r.begin(), r.end()));
+      },
+      [](T a, T b) { return std::max(a, b); });
+}
+
+/// Limits the number of TBB worker threads for its lifetime (0 = leave the default).
+class ThreadLimit {
+ public:
+  explicit ThreadLimit(std::size_t threads);
+  ~ThreadLimit();
+  ThreadLimit(const ThreadLimit&) = delete;
+  ThreadLimit& operator=(const ThreadLimit&) = delete;
+  /// Threads TBB will use now.
+  static std::size_t active();
+
+ private:
+  std::unique_ptr<tbb::global_control> control_;
+};
+
+} // namespace biosph::graph

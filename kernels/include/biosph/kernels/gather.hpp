@@ -1,0 +1,237 @@
+#pragma once
+// Loop drivers (DESIGN.md "Kernels: evaluators and loop drivers").
+//
+// gather: each particle a sums an evaluator's pair contributions over the particles b of its
+// stencil and writes only itself: no atomics, and the summation order of every particle depends
+// only on the cell list, so results are bit-identical for any split into cell blocks and hence
+// for any thread count.
+//
+// An evaluator E (see operators.hpp for the real ones) provides
+//   static constexpr int terms;                          number of accumulated sums
+//   auto load(std::size_t k, const Loader& ld) const;    the per-particle data it needs, read
+//                                                        through ld (scalar, broadcast or batch)
+//   std::array<V, terms> operator()(const Pair<V, Dim>&, const Side& a, const Side& b) const;
+//   void store(std::size_t a, const std::array<Real, terms>& sums) const;
+// It has no loop, no cutoff test and no branch; the kernel is exactly zero beyond its support,
+// and the driver masks the lanes of a partial batch.
+
+#include "biosph/kernels/cell_list.hpp"
+#include "biosph/kernels/cubic_spline.hpp"
+#include "biosph/kernels/simd.hpp"
+
+#include <xsimd/xsimd.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cstddef>
+#include <cstring>
+#include <limits>
+#include <type_traits>
+
+namespace biosph::kernels {
+
+/// Geometry of a pair (a, b) shared by every evaluator of a pass.
+template <class V, int Dim>
+struct Pair {
+  std::array<V, Dim> r; ///< r_ab = x_a - x_b (with b's periodic image shift) [m]
+  V r2;                 ///< |r_ab|^2 [m^2]
+  V w;                  ///< W_ab [1/m^d]
+  V f;                  ///< W'(r)/r, so that grad_a W_ab = f r_ab [1/m^(d+2)]
+  V grad(int axis) const { return f * r[axis]; }
+};
+
+/// Positions of the particles a driver runs over (component pointers).
+template <Real T, int Dim>
+using PositionArrays = std::array<const T*, Dim>;
+
+/// A contiguous block of non-empty cells [begin, end) in the cell list's Morton order.
+struct CellBlock {
+  std::size_t begin = 0;
+  std::size_t end = 0;
+};
+
+// --- Loaders: how an evaluator reads one value of a field ---------------------------------------
+
+/// V(p[k]): a scalar value, or one particle's value in every lane.
+template <class V>
+struct Broadcast {
+  using value_type = V;
+  template <class T>
+  V operator()(const T* p, std::size_t k) const {
+    return V(p[k]);
+  }
+};
+
+/// Lanes hold p[k], p[k+1], ...: a full batch of consecutive particles.
+template <class V>
+struct Consecutive {
+  using value_type = V;
+  template <class T>
+  V operator()(const T* p, std::size_t k) const {
+    return V::load_unaligned(p + k);
+  }
+};
+
+/// Like Consecutive, for the last `count` (< lanes) particles of an array: copies them, so that
+/// host arrays without padding are never read past their end. Missing lanes read zero (masked).
+template <class V>
+struct ConsecutivePartial {
+  using value_type = V;
+  std::size_t count;
+  template <class T>
+  V operator()(const T* p, std::size_t k) const {
+    alignas(64) std::array<T, V::size> tmp{};
+    std::memcpy(tmp.data(), p + k, count * sizeof(T));
+    return V::load_aligned(tmp.data());
+  }
+};
+
+namespace detail {
+template <class V, int Dim, class Loader, class T>
+inline Pair<V, Dim> make_pair(const std::array<V, Dim>& xa,
+                              const std::type_identity_t<PositionArrays<T, Dim>>& x, std::size_t b,
+                              const Loader& ld, const CubicSpline<T, Dim>& kernel) {
+  Pair<V, Dim> p;
+  p.r2 = V(T(0));
+  for (int d = 0; d < Dim; ++d) {
+    p.r[d] = xa[d] - ld(x[d], b);
+    p.r2 = p.r2 + p.r[d] * p.r[d];
+  }
+  const auto kv = kernel(p.r2);
+  p.w = kv.w;
+  p.f = kv.f;
+  return p;
+}
+} // namespace detail
+
+/// Scalar reference gather over the cells of `block`. Pairs beyond the cutoff are skipped by a
+/// branch; they would add exact zeros, so this equals a branch-free scalar sum.
+template <class Cells, class Eval, Real T, int Dim>
+void gather_scalar(const Cells& cells, const std::type_identity_t<PositionArrays<T, Dim>>& x,
+                   const CubicSpline<T, Dim>& kernel, const Eval& eval, CellBlock block) {
+  constexpr int terms = Eval::terms;
+  const T cutoff2 = cells.cutoff() * cells.cutoff();
+  const Broadcast<T> ld;
+  std::array<typename Cells::Range, Cells::max_ranges> ranges;
+  for (std::size_t k = block.begin; k < block.end; ++k) {
+    const int n_ranges = cells.neighbour_ranges(k, ranges);
+    const auto [first, last] = cells.cell_particles(k);
+    for (std::size_t a = first; a < last; ++a) {
+      const auto side_a = eval.load(a, ld);
+      std::array<T, terms> sum{};
+      for (int q = 0; q < n_ranges; ++q) {
+        const auto& range = ranges[q];
+        std::array<T, Dim> xa;
+        for (int d = 0; d < Dim; ++d)
+          xa[d] = x[d][a] - range.shift[d];
+        for (std::size_t b = range.begin; b < range.end; ++b) {
+          T r2 = 0;
+          for (int d = 0; d < Dim; ++d)
+            r2 += (xa[d] - x[d][b]) * (xa[d] - x[d][b]);
+          if (r2 >= cutoff2)
+            continue;
+          const auto c =
+              eval(detail::make_pair<T, Dim>(xa, x, b, ld, kernel), side_a, eval.load(b, ld));
+          for (int t = 0; t < terms; ++t)
+            sum[t] += c[t];
+        }
+      }
+      eval.store(a, sum);
+    }
+  }
+}
+
+/// SIMD gather over the cells of `block`, vectorised over the neighbours b of one particle:
+/// each merged stencil range is walked in full batches of consecutive particles, then one
+/// masked partial batch. Arch is the xsimd architecture, chosen by the instantiating source.
+/// n is the number of particles in the arrays (partial batches never read past it).
+template <class Arch, class Cells, class Eval, Real T, int Dim>
+void gather_simd(const Cells& cells, const std::type_identity_t<PositionArrays<T, Dim>>& x,
+                 const CubicSpline<T, Dim>& kernel, const Eval& eval, CellBlock block,
+                 std::size_t n) {
+  using B = xsimd::batch<T, Arch>;
+  constexpr std::size_t L = B::size;
+  constexpr int terms = Eval::terms;
+  const B iota = lane_iota<B>();
+  const Broadcast<B> broadcast;
+  const Consecutive<B> consecutive;
+  std::array<typename Cells::Range, Cells::max_ranges> ranges;
+  for (std::size_t k = block.begin; k < block.end; ++k) {
+    const int n_ranges = cells.neighbour_ranges(k, ranges);
+    const auto [first, last] = cells.cell_particles(k);
+    for (std::size_t a = first; a < last; ++a) {
+      const auto side_a = eval.load(a, broadcast);
+      std::array<B, terms> acc;
+      acc.fill(B(T(0)));
+      for (int q = 0; q < n_ranges; ++q) {
+        const auto& range = ranges[q];
+        std::array<B, Dim> xa;
+        for (int d = 0; d < Dim; ++d)
+          xa[d] = B(x[d][a] - range.shift[d]);
+        std::size_t b = range.begin;
+        for (; b + L <= range.end; b += L) {
+          const auto c = eval(detail::make_pair<B, Dim>(xa, x, b, consecutive, kernel), side_a,
+                              eval.load(b, consecutive));
+          for (int t = 0; t < terms; ++t)
+            acc[t] += c[t];
+        }
+        if (b < range.end) {
+          const std::size_t rest = range.end - b;
+          const auto lane_valid = iota < B(T(rest));
+          auto partial = [&](const auto& ld) {
+            const auto c =
+                eval(detail::make_pair<B, Dim>(xa, x, b, ld, kernel), side_a, eval.load(b, ld));
+            for (int t = 0; t < terms; ++t)
+              acc[t] += select(lane_valid, c[t], B(T(0)));
+          };
+          if (b + L <= n)
+            partial(consecutive); // lanes past the range are real particles, masked out
+          else
+            partial(ConsecutivePartial<B>{rest});
+        }
+      }
+      std::array<T, terms> sum;
+      for (int t = 0; t < terms; ++t)
+        sum[t] = horizontal_sum(acc[t]);
+      eval.store(a, sum);
+    }
+  }
+}
+
+// --- reduce: max over particles (time-step rules)
+// ------------------------------------------------- A reduction evaluator R provides `auto load(k,
+// loader)` and `V operator()(const Side&)`, the per-particle value. max is exact in any order, so
+// the result never depends on the split.
+
+/// Largest R-value over particles [begin, end), scalar reference (lowest() if empty).
+template <class Red, Real T>
+T reduce_max_scalar(const Red& red, std::size_t begin, std::size_t end) {
+  T m = std::numeric_limits<T>::lowest();
+  const Broadcast<T> ld;
+  for (std::size_t k = begin; k < end; ++k)
+    m = max(m, red(red.load(k, ld)));
+  return m;
+}
+
+/// Largest R-value over particles [begin, end) with batches of Arch; n as in gather_simd.
+template <class Arch, class Red, Real T>
+T reduce_max_simd(const Red& red, std::size_t begin, std::size_t end, std::size_t n) {
+  using B = xsimd::batch<T, Arch>;
+  constexpr std::size_t L = B::size;
+  const B lowest(std::numeric_limits<T>::lowest());
+  B m = lowest;
+  std::size_t k = begin;
+  const Consecutive<B> consecutive;
+  for (; k + L <= end; k += L)
+    m = max(m, red(red.load(k, consecutive)));
+  if (k < end) {
+    const std::size_t rest = end - k;
+    const auto valid = lane_iota<B>() < B(T(rest));
+    const B v =
+        k + L <= n ? red(red.load(k, consecutive)) : red(red.load(k, ConsecutivePartial<B>{rest}));
+    m = max(m, select(valid, v, lowest));
+  }
+  return horizontal_max(m);
+}
+
+} // namespace biosph::kernels

@@ -1,0 +1,124 @@
+#include "biosph/kernels/cell_list.hpp"
+#include "biosph/kernels/morton.hpp"
+
+#include <cmath>
+#include <sstream>
+
+namespace biosph::kernels {
+
+namespace {
+// Cell tables hold two 32-bit entries per cell of the box; refuse boxes that would need more
+// than 8 GiB for them rather than failing later in an allocation.
+constexpr double max_cells = double(std::uint64_t(1) << 30);
+} // namespace
+
+template <Real T, int Dim>
+CellList<T, Dim>::CellList(const GridSpec<T, Dim>& spec)
+    : spec_(spec) {
+  if (!(spec.cutoff > T(0)) || !std::isfinite(double(spec.cutoff)))
+    throw std::invalid_argument("CellList: cutoff must be positive and finite");
+  double total = 1;
+  for (int a = 0; a < Dim; ++a) {
+    const double len = double(spec.upper[a]) - double(spec.lower[a]);
+    if (!(len > 0) || !std::isfinite(len)) {
+      std::ostringstream msg;
+      msg << "CellList: box axis " << a << " is empty or not finite (lower " << spec.lower[a]
+          << ", upper " << spec.upper[a] << ")";
+      throw std::invalid_argument(msg.str());
+    }
+    if (spec.periodic[a] && len < double(spec.cutoff)) {
+      std::ostringstream msg;
+      msg << "CellList: periodic axis " << a << " is " << len << " long, shorter than the cutoff "
+          << spec.cutoff;
+      throw std::invalid_argument(msg.str());
+    }
+    const double n = std::max(1.0, std::floor(len / double(spec.cutoff)));
+    if (n >= double(morton_axis_limit<Dim>))
+      throw std::invalid_argument("CellList: too many cells along axis " + std::to_string(a));
+    cells_[a] = std::uint32_t(n);
+    length_[a] = T(len);
+    edge_[a] = T(len / n); // >= cutoff, so the 3^Dim stencil covers the support
+    inv_edge_[a] = T(n / len);
+    total *= n;
+  }
+  if (total > max_cells)
+    throw std::invalid_argument("CellList: the box needs " + std::to_string(total) +
+                                " cells (more than 2^30); use a smaller box or a larger cutoff");
+  cell_begin_.assign(std::size_t(total), 0);
+  cell_end_.assign(std::size_t(total), 0);
+}
+
+template <Real T, int Dim>
+const Permutation& CellList<T, Dim>::sort(std::array<std::span<T>, Dim> positions) {
+  const std::size_t n = positions[0].size();
+  for (int a = 1; a < Dim; ++a)
+    if (positions[a].size() != n)
+      throw std::invalid_argument("CellList::sort: position components differ in length");
+  committed_ = false;
+  keys_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    std::array<std::uint32_t, Dim> c{};
+    for (int a = 0; a < Dim; ++a) {
+      T& x = positions[a][i];
+      if (!std::isfinite(x)) {
+        std::ostringstream msg;
+        msg << "CellList::sort: particle " << i << " has a non-finite position (axis " << a << " = "
+            << x << ")";
+        throw std::domain_error(msg.str());
+      }
+      if (spec_.periodic[a] && (x < spec_.lower[a] || x >= spec_.upper[a])) {
+        x = spec_.lower[a] + std::fmod(x - spec_.lower[a], length_[a]);
+        if (x < spec_.lower[a])
+          x += length_[a];
+        if (x >= spec_.upper[a])
+          x = spec_.lower[a]; // fmod rounding at exactly one period
+      }
+      const T cell = std::floor((x - spec_.lower[a]) * inv_edge_[a]);
+      const T clamped = std::min(std::max(cell, T(0)), T(cells_[a] - 1));
+      c[a] = std::uint32_t(clamped);
+    }
+    keys_[i] = morton_encode<Dim>(c);
+  }
+  sorter_.sort(keys_, order_, sorted_keys_);
+  return order_;
+}
+
+template <Real T, int Dim>
+void CellList<T, Dim>::commit(std::uint64_t generation) {
+  for (const auto& cell : occupied_) { // reset only what the last build touched
+    const std::size_t l = linear_index(cell.coords);
+    cell_begin_[l] = cell_end_[l] = 0;
+  }
+  occupied_.clear();
+  const std::size_t n = sorted_keys_.size();
+  for (std::size_t i = 0; i < n;) {
+    const std::uint64_t key = sorted_keys_[i];
+    std::size_t j = i + 1;
+    while (j < n && sorted_keys_[j] == key)
+      ++j;
+    Occupied cell{std::uint32_t(i), std::uint32_t(j), morton_decode<Dim>(key)};
+    const std::size_t l = linear_index(cell.coords);
+    cell_begin_[l] = cell.begin;
+    cell_end_[l] = cell.end;
+    occupied_.push_back(cell);
+    i = j;
+  }
+  generation_ = generation;
+  committed_ = true;
+}
+
+template <Real T, int Dim>
+void CellList<T, Dim>::rebuild(ParticleBuffer<T, Dim>& particles) {
+  std::array<std::span<T>, Dim> x;
+  for (int a = 0; a < Dim; ++a)
+    x[a] = particles.template span<field::Position>(a);
+  particles.apply(sort(x));
+  commit(particles.generation());
+}
+
+template class CellList<float, 2>;
+template class CellList<float, 3>;
+template class CellList<double, 2>;
+template class CellList<double, 3>;
+
+} // namespace biosph::kernels

@@ -1,0 +1,25 @@
+find_package(doctest REQUIRED)
+include(doctest)
+
+# One executable per part; every test case is its own CTest test carrying the part's label, so
+# `ctest -L kernels` runs that part.
+add_executable(test_kernels
+  kernels/main.cpp
+  kernels/test_cell_list.cpp
+  kernels/test_cubic_spline.cpp
+  kernels/test_morton.cpp
+  kernels/test_operators.cpp
+  kernels/test_parallel.cpp
+  kernels/test_particle_buffer.cpp)
+target_include_directories(test_kernels PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(test_kernels PRIVATE biosph::kernels biosph::graph doctest::doctest)
+doctest_discover_tests(test_kernels ADD_LABELS 0 PROPERTIES LABELS kernels)
+
+# The installed package, consumed by a separate CMake project (tests/install).
+add_test(NAME install.consumer
+  COMMAND ${CMAKE_COMMAND}
+    -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBUILD_DIR=${PROJECT_BINARY_DIR}
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install-check
+    -DGENERATOR=${CMAKE_GENERATOR}
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run.cmake)
+set_tests_properties(install.consumer PROPERTIES LABELS kernels TIMEOUT 600)

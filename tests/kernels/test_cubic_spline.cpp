@@ -1,0 +1,128 @@
+#include "biosph/kernels/cubic_spline.hpp"
+
+#include <doctest/doctest.h>
+#include <xsimd/xsimd.hpp>
+
+#include <cmath>
+#include <random>
+
+using namespace biosph::kernels;
+
+TEST_CASE_TEMPLATE("cubic spline: support ends at 2h", T, float, double) {
+  const T h = T(0.37);
+  CubicSpline<T, 3> w3(h);
+  CubicSpline<T, 2> w2(h);
+  CHECK(w3.support() == T(2) * h);
+  CHECK(w3.value(T(2) * h) == T(0));
+  CHECK(w3.derivative(T(2) * h) == T(0));
+  CHECK(w2.value(T(2.5) * h) == T(0));
+  CHECK(w3.value(T(1.999) * h) > T(0));
+  CHECK(w3.derivative(T(1.999) * h) < T(0));
+  CHECK(w3.derivative(T(0)) == T(0)); // W'(0) = 0: F * r with r = 0
+}
+
+TEST_CASE("cubic spline: W(0) and the continuity at q = 1 match the formula") {
+  const double h = 2.0;
+  CubicSpline<double, 3> w3(h);
+  CubicSpline<double, 2> w2(h);
+  const double pi = std::acos(-1.0);
+  CHECK(w3.value(0) == doctest::Approx(1.0 / (pi * h * h * h)).epsilon(1e-14));
+  CHECK(w2.value(0) == doctest::Approx(10.0 / (7.0 * pi * h * h)).epsilon(1e-14));
+  CHECK(w3.value(h) == doctest::Approx(0.25 / (pi * h * h * h)).epsilon(1e-14));
+  CHECK(w3.value(h * (1 - 1e-12)) == doctest::Approx(w3.value(h * (1 + 1e-12))).epsilon(1e-10));
+}
+
+TEST_CASE_TEMPLATE("cubic spline: dW/dr matches a central finite difference", D,
+                   std::integral_constant<int, 2>, std::integral_constant<int, 3>) {
+  const double h = 0.8;
+  CubicSpline<double, D::value> w(h);
+  // The spline is C2, so the central difference error is O(step^2 W''') ~ 1e-12 relative to
+  // max |W'| with step 1e-6 h; 1e-8 of max |W'| leaves margin for round-off (eps W / step).
+  const double scale = std::abs(w.derivative(2.0 * h / 3.0)); // |W'| is largest at q = 2/3
+  for (double q = 0.01; q < 1.995; q += 0.0137) {
+    const double r = q * h, step = 1e-6 * h;
+    const double fd = (w.value(r + step) - w.value(r - step)) / (2 * step);
+    CHECK(std::abs(w.derivative(r) - fd) < 1e-8 * scale);
+  }
+}
+
+TEST_CASE("cubic spline: integrates to one") {
+  // Radial quadrature of W over R^d: 2 pi int W r dr (2D), 4 pi int W r^2 dr (3D).
+  const double h = 1.3, pi = std::acos(-1.0);
+  CubicSpline<double, 2> w2(h);
+  CubicSpline<double, 3> w3(h);
+  const int n = 200000;
+  const double dr = 2 * h / n;
+  double i2 = 0, i3 = 0;
+  for (int k = 0; k < n; ++k) { // midpoint rule, error O(dr^2)
+    const double r = (k + 0.5) * dr;
+    i2 += 2 * pi * r * w2.value(r) * dr;
+    i3 += 4 * pi * r * r * w3.value(r) * dr;
+  }
+  CHECK(i2 == doctest::Approx(1.0).epsilon(1e-9));
+  CHECK(i3 == doctest::Approx(1.0).epsilon(1e-9));
+}
+
+namespace {
+template <int Dim>
+double lattice_sum(double h_over_dx) {
+  const double dx = 0.01;
+  const auto w = CubicSpline<double, Dim>::from_spacing(dx, h_over_dx);
+  double sum = 0;
+  const int m = 8; // |offset| <= 8 dx covers the support up to h/dx = 3
+  for (int i = -m; i <= m; ++i)
+    for (int j = -m; j <= m; ++j)
+      for (int k = (Dim == 3 ? -m : 0); k <= (Dim == 3 ? m : 0); ++k)
+        sum += std::pow(dx, Dim) * w.value(dx * std::sqrt(double(i * i + j * j + k * k)));
+  return sum;
+}
+} // namespace
+
+TEST_CASE("cubic spline: lattice normalisation sum_b V_b W_ab") {
+  // Reference values of sum - 1 computed independently (numpy, the same formula over a 17^d
+  // offset block). At the default h = 1.5 dx the cubic spline's lattice sum is off by 3.4e-3
+  // in 2D and 1.8e-3 in 3D: a property of the kernel on a lattice, not of the code. The 1e-3
+  // bound holds at h/dx = 1.2 and 2.
+  CHECK(lattice_sum<2>(1.5) - 1 == doctest::Approx(0.0034403964801623665).epsilon(1e-9));
+  CHECK(lattice_sum<3>(1.5) - 1 == doctest::Approx(0.0017947053504037136).epsilon(1e-9));
+  CHECK(lattice_sum<3>(1.3) - 1 == doctest::Approx(-0.002738171696122116).epsilon(1e-9));
+  for (double ratio : {1.2, 2.0}) {
+    CHECK(std::abs(lattice_sum<2>(ratio) - 1) < 1e-3);
+    CHECK(std::abs(lattice_sum<3>(ratio) - 1) < 1e-3);
+  }
+}
+
+TEST_CASE_TEMPLATE("cubic spline: SIMD batch evaluation equals the scalar reference", T, float,
+                   double) {
+  using B = xsimd::batch<T>;
+  const T h = T(1.7e-6); // micrometre scale, as in the paper's examples
+  CubicSpline<T, 3> w(h);
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<double> u(0.0, 2.2);
+  // rsqrt estimate + Newton steps: a few ulp in double, ~1 ulp of float in float.
+  const double tol = std::is_same_v<T, double> ? 1e-13 : 2e-6;
+  const T w0 = w.value(0), f0 = std::abs(w(T(0)).f);
+  alignas(64) std::array<T, B::size> r2, ws, fs;
+  for (int trial = 0; trial < 2000; ++trial) {
+    for (auto& v : r2)
+      v = T(std::pow(u(rng) * double(h), 2));
+    if (trial == 0)
+      r2[0] = 0;
+    const auto kv = w(B::load_aligned(r2.data()));
+    kv.w.store_aligned(ws.data());
+    kv.f.store_aligned(fs.data());
+    for (std::size_t l = 0; l < B::size; ++l) {
+      const auto ref = w(r2[l]);
+      REQUIRE(std::abs(double(ws[l]) - double(ref.w)) <= tol * double(w0));
+      REQUIRE(std::abs(double(fs[l]) - double(ref.f)) <= tol * double(f0));
+    }
+  }
+}
+
+TEST_CASE("cubic spline: invalid parameters are refused") {
+  using W = CubicSpline<double, 3>;
+  CHECK_THROWS_AS(W(0.0), std::invalid_argument);
+  CHECK_THROWS_AS(W(-1.0), std::invalid_argument);
+  CHECK_THROWS_AS(W::from_spacing(1.0, 0.5), std::invalid_argument);
+  CHECK(CubicSpline<double, 2>::from_spacing(2.0).h() == 3.0);
+}
