@@ -33,7 +33,7 @@ CellList<T, Dim>::CellList(const GridSpec<T, Dim>& spec)
       throw std::invalid_argument(msg.str());
     }
     const double n = std::max(1.0, std::floor(len / double(spec.cutoff)));
-    if (n >= double(morton_axis_limit<Dim>))
+    if (n * sub_cells_per_axis >= double(morton_axis_limit<Dim>))
       throw std::invalid_argument("CellList: too many cells along axis " + std::to_string(a));
     cells_[a] = std::uint32_t(n);
     length_[a] = T(len);
@@ -73,9 +73,13 @@ const Permutation& CellList<T, Dim>::sort(std::array<std::span<T>, Dim> position
         if (x >= spec_.upper[a])
           x = spec_.lower[a]; // fmod rounding at exactly one period
       }
-      const T cell = std::floor((x - spec_.lower[a]) * inv_edge_[a]);
-      const T clamped = std::min(std::max(cell, T(0)), T(cells_[a] - 1));
-      c[a] = std::uint32_t(clamped);
+      // Sub-cell coordinate: sub_cells_per_axis per cell edge. The Morton key of the sub-cell
+      // is the cell's key followed by the sub-cell's bits, so sorting by it orders particles
+      // by cell and, inside a cell, by sub-cell: consecutive particles (one SIMD batch) are
+      // close in space, and a batch outside the support is then common and cheap to skip.
+      const T sub = std::floor((x - spec_.lower[a]) * inv_edge_[a] * T(sub_cells_per_axis));
+      const T last = T(cells_[a] * sub_cells_per_axis - 1);
+      c[a] = std::uint32_t(std::min(std::max(sub, T(0)), last));
     }
     keys_[i] = morton_encode<Dim>(c);
   }
@@ -91,10 +95,11 @@ void CellList<T, Dim>::commit(std::uint64_t generation) {
   }
   occupied_.clear();
   const std::size_t n = sorted_keys_.size();
+  constexpr int sub_bits = Dim * sub_cell_bits;
   for (std::size_t i = 0; i < n;) {
-    const std::uint64_t key = sorted_keys_[i];
+    const std::uint64_t key = sorted_keys_[i] >> sub_bits; // the cell's own Morton key
     std::size_t j = i + 1;
-    while (j < n && sorted_keys_[j] == key)
+    while (j < n && (sorted_keys_[j] >> sub_bits) == key)
       ++j;
     Occupied cell{std::uint32_t(i), std::uint32_t(j), morton_decode<Dim>(key)};
     const std::size_t l = linear_index(cell.coords);

@@ -126,3 +126,26 @@ TEST_CASE("cubic spline: invalid parameters are refused") {
   CHECK_THROWS_AS(W::from_spacing(1.0, 0.5), std::invalid_argument);
   CHECK(CubicSpline<double, 2>::from_spacing(2.0).h() == 3.0);
 }
+
+TEST_CASE_TEMPLATE("cubic spline: the value-only path equals W of the full evaluation", T, float,
+                   double) {
+  using B = xsimd::batch<T>;
+  CubicSpline<T, 2> w(T(0.9));
+  // sqrt(q2) vs q2 / sqrt(q2): the two q differ by an ulp or so, W by a few ulp of W(0).
+  const double tol = std::is_same_v<T, double> ? 1e-14 : 1e-6;
+  alignas(64) std::array<T, B::size> r2, ws;
+  std::mt19937 rng(6);
+  std::uniform_real_distribution<double> u(0.0, 2.1 * 0.9);
+  for (int trial = 0; trial < 1000; ++trial) {
+    for (auto& v : r2)
+      v = T(std::pow(u(rng), 2));
+    if (trial == 0)
+      r2[0] = 0;
+    w.value_squared(B::load_aligned(r2.data())).store_aligned(ws.data());
+    for (std::size_t l = 0; l < B::size; ++l) {
+      REQUIRE(std::abs(double(ws[l]) - double(w(r2[l]).w)) <= tol * double(w.value(0)));
+      REQUIRE(std::abs(double(w.value_squared(r2[l])) - double(w(r2[l]).w)) <=
+              tol * double(w.value(0)));
+    }
+  }
+}

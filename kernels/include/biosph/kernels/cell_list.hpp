@@ -27,7 +27,9 @@ struct GridSpec {
   std::array<T, Dim> lower{};
   std::array<T, Dim> upper{};
   std::array<bool, Dim> periodic{};
-  T cutoff = 0; ///< interaction radius, the kernel support 2h [m]
+  /// Search radius [m]: the kernel support 2h, plus twice the skin if the list is to stay valid
+  /// while particles move up to a skin distance between rebuilds.
+  T cutoff = 0;
 };
 
 /// Using a cell list with particle arrays in another order than the one it was built for.
@@ -104,6 +106,11 @@ class CellList {
   /// The stencil (3^Dim cells, periodic images included) of the k-th non-empty cell as merged
   /// contiguous ranges; returns how many of out were filled.
   int neighbour_ranges(std::size_t k, std::array<Range, max_ranges>& out) const;
+
+  /// Particles inside a cell are ordered by a finer Morton grid of this many sub-cells per
+  /// cell edge (2^sub_cell_bits).
+  static constexpr int sub_cell_bits = 2;
+  static constexpr std::uint32_t sub_cells_per_axis = 1u << sub_cell_bits;
 
  private:
   struct Occupied {

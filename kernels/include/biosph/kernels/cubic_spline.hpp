@@ -77,6 +77,19 @@ class CubicSpline {
             select(inner, f_inner, select(inside, f_outer, zero)) * V(f_scale_)};
   }
 
+  /// W alone at squared distance r2: one square root instead of the reciprocal square root and
+  /// its refinement that F needs (the summation density reads only W).
+  template <class V>
+  V value_squared(const V& r2) const {
+    using S = scalar_t<V>;
+    const V q2 = r2 * V(inv_h2_);
+    const V q = sqrt(q2);
+    const V t = V(S(2)) - q;
+    const V w_inner = V(S(1)) + q2 * (V(S(-1.5)) + V(S(0.75)) * q);
+    const V w_outer = V(S(0.25)) * t * t * t;
+    return select(q2 < V(S(1)), w_inner, select(q2 < V(S(4)), w_outer, V(S(0)))) * V(w_scale_);
+  }
+
   /// W(r) for a scalar distance.
   T value(T r) const { return (*this)(r * r).w; }
   /// dW/dr for a scalar distance.

@@ -40,6 +40,30 @@ struct Pair {
   V grad(int axis) const { return f * r[axis]; }
 };
 
+/// Which kernel quantities an evaluator reads: the driver computes only those. An evaluator
+/// states it as `static constexpr KernelTerms kernel_terms`; without it, both.
+enum class KernelTerms { value, gradient, both };
+
+template <class Eval>
+constexpr KernelTerms kernel_terms_of() {
+  if constexpr (requires { Eval::kernel_terms; })
+    return Eval::kernel_terms;
+  else
+    return KernelTerms::both;
+}
+
+/// Whether the SIMD driver tests each batch for a lane inside the cutoff and skips it when
+/// there is none (`static constexpr bool skip_empty_batches` in the evaluator; default no).
+/// About two thirds of the batches of a 3^d stencil are empty, but the test is a branch the
+/// CPU mispredicts often: it pays only for evaluators whose pair work is heavy (bench/).
+template <class Eval>
+constexpr bool skips_empty_batches() {
+  if constexpr (requires { Eval::skip_empty_batches; })
+    return Eval::skip_empty_batches;
+  else
+    return false;
+}
+
 /// Positions of the particles a driver runs over (component pointers).
 template <Real T, int Dim>
 using PositionArrays = std::array<const T*, Dim>;
@@ -87,20 +111,31 @@ struct ConsecutivePartial {
 };
 
 namespace detail {
+// r_ab and r^2 of a pair; the kernel is evaluated separately so the driver can skip batches
+// that lie wholly outside the support.
 template <class V, int Dim, class Loader, class T>
-inline Pair<V, Dim> make_pair(const std::array<V, Dim>& xa,
-                              const std::type_identity_t<PositionArrays<T, Dim>>& x, std::size_t b,
-                              const Loader& ld, const CubicSpline<T, Dim>& kernel) {
+inline Pair<V, Dim> pair_geometry(const std::array<V, Dim>& xa,
+                                  const std::type_identity_t<PositionArrays<T, Dim>>& x,
+                                  std::size_t b, const Loader& ld) {
   Pair<V, Dim> p;
-  p.r2 = V(T(0));
-  for (int d = 0; d < Dim; ++d) {
+  p.r[0] = xa[0] - ld(x[0], b);
+  p.r2 = p.r[0] * p.r[0];
+  for (int d = 1; d < Dim; ++d) {
     p.r[d] = xa[d] - ld(x[d], b);
     p.r2 = p.r2 + p.r[d] * p.r[d];
   }
-  const auto kv = kernel(p.r2);
-  p.w = kv.w;
-  p.f = kv.f;
   return p;
+}
+template <KernelTerms terms, class V, int Dim, class T>
+inline void evaluate_kernel(Pair<V, Dim>& p, const CubicSpline<T, Dim>& kernel) {
+  if constexpr (terms == KernelTerms::value) {
+    p.w = kernel.value_squared(p.r2);
+    p.f = V(T(0));
+  } else {
+    const auto kv = kernel(p.r2);
+    p.w = kv.w;
+    p.f = kv.f;
+  }
 }
 } // namespace detail
 
@@ -125,13 +160,11 @@ void gather_scalar(const Cells& cells, const std::type_identity_t<PositionArrays
         for (int d = 0; d < Dim; ++d)
           xa[d] = x[d][a] - range.shift[d];
         for (std::size_t b = range.begin; b < range.end; ++b) {
-          T r2 = 0;
-          for (int d = 0; d < Dim; ++d)
-            r2 += (xa[d] - x[d][b]) * (xa[d] - x[d][b]);
-          if (r2 >= cutoff2)
+          auto p = detail::pair_geometry<T, Dim, Broadcast<T>, T>(xa, x, b, ld);
+          if (p.r2 >= cutoff2)
             continue;
-          const auto c =
-              eval(detail::make_pair<T, Dim>(xa, x, b, ld, kernel), side_a, eval.load(b, ld));
+          detail::evaluate_kernel<kernel_terms_of<Eval>()>(p, kernel);
+          const auto c = eval(p, side_a, eval.load(b, ld));
           for (int t = 0; t < terms; ++t)
             sum[t] += c[t];
         }
@@ -143,8 +176,9 @@ void gather_scalar(const Cells& cells, const std::type_identity_t<PositionArrays
 
 /// SIMD gather over the cells of `block`, vectorised over the neighbours b of one particle:
 /// each merged stencil range is walked in full batches of consecutive particles, then one
-/// masked partial batch. Arch is the xsimd architecture, chosen by the instantiating source.
-/// n is the number of particles in the arrays (partial batches never read past it).
+/// masked partial batch (batches wholly outside the cutoff are skipped for evaluators that ask,
+/// see skips_empty_batches). Arch is the xsimd architecture, chosen by the instantiating source. n
+/// is the number of particles in the arrays (partial batches never read past it).
 template <class Arch, class Cells, class Eval, Real T, int Dim>
 void gather_simd(const Cells& cells, const std::type_identity_t<PositionArrays<T, Dim>>& x,
                  const CubicSpline<T, Dim>& kernel, const Eval& eval, CellBlock block,
@@ -153,6 +187,7 @@ void gather_simd(const Cells& cells, const std::type_identity_t<PositionArrays<T
   constexpr std::size_t L = B::size;
   constexpr int terms = Eval::terms;
   const B iota = lane_iota<B>();
+  const B cutoff2(cells.cutoff() * cells.cutoff());
   const Broadcast<B> broadcast;
   const Consecutive<B> consecutive;
   std::array<typename Cells::Range, Cells::max_ranges> ranges;
@@ -170,8 +205,12 @@ void gather_simd(const Cells& cells, const std::type_identity_t<PositionArrays<T
           xa[d] = B(x[d][a] - range.shift[d]);
         std::size_t b = range.begin;
         for (; b + L <= range.end; b += L) {
-          const auto c = eval(detail::make_pair<B, Dim>(xa, x, b, consecutive, kernel), side_a,
-                              eval.load(b, consecutive));
+          auto p = detail::pair_geometry<B, Dim, Consecutive<B>, T>(xa, x, b, consecutive);
+          if constexpr (skips_empty_batches<Eval>())
+            if (xsimd::none(p.r2 < cutoff2))
+              continue;
+          detail::evaluate_kernel<kernel_terms_of<Eval>()>(p, kernel);
+          const auto c = eval(p, side_a, eval.load(b, consecutive));
           for (int t = 0; t < terms; ++t)
             acc[t] += c[t];
         }
@@ -179,8 +218,13 @@ void gather_simd(const Cells& cells, const std::type_identity_t<PositionArrays<T
           const std::size_t rest = range.end - b;
           const auto lane_valid = iota < B(T(rest));
           auto partial = [&](const auto& ld) {
-            const auto c =
-                eval(detail::make_pair<B, Dim>(xa, x, b, ld, kernel), side_a, eval.load(b, ld));
+            using Loader = std::decay_t<decltype(ld)>;
+            auto p = detail::pair_geometry<B, Dim, Loader, T>(xa, x, b, ld);
+            if constexpr (skips_empty_batches<Eval>())
+              if (xsimd::none(lane_valid && (p.r2 < cutoff2)))
+                return;
+            detail::evaluate_kernel<kernel_terms_of<Eval>()>(p, kernel);
+            const auto c = eval(p, side_a, eval.load(b, ld));
             for (int t = 0; t < terms; ++t)
               acc[t] += select(lane_valid, c[t], B(T(0)));
           };

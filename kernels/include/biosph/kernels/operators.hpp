@@ -21,6 +21,7 @@ namespace biosph::kernels {
 template <Real T, int Dim>
 struct SummationDensity {
   static constexpr int terms = 1;
+  static constexpr KernelTerms kernel_terms = KernelTerms::value;
   const T* mass;
   T* density;
 
@@ -74,6 +75,9 @@ struct ContinuityRate {
 template <Real T, int Dim>
 struct VelocityGradientSum {
   static constexpr int terms = Dim * Dim;
+  // Dim^2 sums make the pair work heavy enough that skipping empty batches pays: measured
+  // 77 -> 61 ms per 1e5-particle pass in double, neutral in float (bench_kernels, 1 thread).
+  static constexpr bool skip_empty_batches = true;
   std::array<const T*, Dim> velocity;
   const T* mass;
   const T* density;
