@@ -37,7 +37,9 @@ struct Lattice3 {
     return g;
   }
 
-  explicit Lattice3(int n) : cells(grid(n)), kernel(CubicSpline<T, 3>::from_spacing(T(1))) {
+  explicit Lattice3(int n)
+      : cells(grid(n))
+      , kernel(CubicSpline<T, 3>::from_spacing(T(1))) {
     const std::size_t count = std::size_t(n) * n * n;
     buf.resize(count);
     std::mt19937 rng(1);
@@ -112,11 +114,13 @@ void run_pass(benchmark::State& state, int n, int threads, Pass pass) {
 }
 
 template <class T>
-void rebuild(benchmark::State& state, int n) {
+void rebuild(benchmark::State& state, int n, int threads) {
   // Steady state: every rebuild follows a drift of +-0.3 dx (alternating, so the lattice stays
   // put on average) that moves ~20 % of the particles to another cell: key + sort + permute of
   // every field + CSR, as after a real step.
   auto& s = lattice<T>(n);
+  bg::ThreadLimit limit(threads);
+  const auto parallel = bg::parallel_chunks();
   double sign = 1;
   for (auto _ : state) {
     state.PauseTiming();
@@ -124,13 +128,12 @@ void rebuild(benchmark::State& state, int n) {
       s.buf.template span<field::Position>(0)[k] += T(0.3 * sign);
     sign = -sign;
     state.ResumeTiming();
-    s.cells.rebuild(s.buf);
+    s.cells.rebuild(s.buf, parallel);
   }
   set_counters(state, double(s.buf.size()), s.pairs);
 }
 
-std::string name(const char* kernel, const char* precision, Backend b, int n_nominal,
-                 int threads) {
+std::string name(const char* kernel, const char* precision, Backend b, int n_nominal, int threads) {
   return std::string(kernel) + "/" + precision + "/" + (b == Backend::simd ? "simd" : "scalar") +
          "/3d/" + std::to_string(n_nominal) + "/threads:" + std::to_string(threads);
 }
@@ -139,26 +142,28 @@ template <class T>
 void register_all(const char* precision) {
   const std::pair<int, int> sizes[] = {{10000, 22}, {100000, 46}, {1000000, 100}};
   for (auto [nominal, n] : sizes) {
-    benchmark::RegisterBenchmark(
-        (std::string("rebuild/") + precision + "/3d/" + std::to_string(nominal)).c_str(),
-        [n = n](benchmark::State& st) { rebuild<T>(st, n); })
-        ->Unit(benchmark::kMillisecond)
-        ->UseRealTime();
+    for (int threads : {1, 2})
+      benchmark::RegisterBenchmark(
+          (std::string("rebuild/") + precision + "/3d/" + std::to_string(nominal) +
+           "/threads:" + std::to_string(threads))
+              .c_str(),
+          [n = n, threads](benchmark::State& st) { rebuild<T>(st, n, threads); })
+          ->Unit(benchmark::kMillisecond)
+          ->UseRealTime();
     for (int threads : {1, 2})
       for (Backend b : {Backend::scalar, Backend::simd}) {
         auto reg = [&](const char* kernel, auto pass) {
-          benchmark::RegisterBenchmark(name(kernel, precision, b, nominal, threads).c_str(),
-                                       [=](benchmark::State& st) {
-                                         run_pass<T>(st, n, threads, pass);
-                                       })
+          benchmark::RegisterBenchmark(
+              name(kernel, precision, b, nominal, threads).c_str(),
+              [=](benchmark::State& st) { run_pass<T>(st, n, threads, pass); })
               ->Unit(benchmark::kMillisecond)
               ->UseRealTime();
         };
         reg("density", [b](Lattice3<T>& s, CellBlock blk) {
-          summation_density(s.cells, s.kernel,
-                            s.buf.template view<In<field::Position>, In<field::Mass>,
-                                                Out<field::Density>>(),
-                            b, blk);
+          summation_density(
+              s.cells, s.kernel,
+              s.buf.template view<In<field::Position>, In<field::Mass>, Out<field::Density>>(), b,
+              blk);
         });
         reg("continuity", [b](Lattice3<T>& s, CellBlock blk) {
           continuity_rate(s.cells, s.kernel,
@@ -167,11 +172,11 @@ void register_all(const char* precision) {
                           b, blk);
         });
         reg("velocity_gradient", [b](Lattice3<T>& s, CellBlock blk) {
-          velocity_gradient(s.cells, s.kernel,
-                            s.buf.template view<In<field::Position>, In<field::Velocity>,
-                                                In<field::Mass>, In<field::Density>,
-                                                Out<field::VelocityGradient>>(),
-                            b, blk);
+          velocity_gradient(
+              s.cells, s.kernel,
+              s.buf.template view<In<field::Position>, In<field::Velocity>, In<field::Mass>,
+                                  In<field::Density>, Out<field::VelocityGradient>>(),
+              b, blk);
         });
         reg("laplacian", [b](Lattice3<T>& s, CellBlock blk) {
           scalar_laplacian(
@@ -189,7 +194,8 @@ int main(int argc, char** argv) {
   register_all<double>("double");
   register_all<float>("float");
   benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  if (benchmark::ReportUnrecognizedArguments(argc, argv))
+    return 1;
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
   return 0;

@@ -49,40 +49,44 @@ CellList<T, Dim>::CellList(const GridSpec<T, Dim>& spec)
 }
 
 template <Real T, int Dim>
-const Permutation& CellList<T, Dim>::sort(std::array<std::span<T>, Dim> positions) {
+const Permutation& CellList<T, Dim>::sort(std::array<std::span<T>, Dim> positions,
+                                          const ParallelFor& parallel) {
   const std::size_t n = positions[0].size();
   for (int a = 1; a < Dim; ++a)
     if (positions[a].size() != n)
       throw std::invalid_argument("CellList::sort: position components differ in length");
   committed_ = false;
   keys_.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    std::array<std::uint32_t, Dim> c{};
-    for (int a = 0; a < Dim; ++a) {
-      T& x = positions[a][i];
-      if (!std::isfinite(x)) {
-        std::ostringstream msg;
-        msg << "CellList::sort: particle " << i << " has a non-finite position (axis " << a << " = "
-            << x << ")";
-        throw std::domain_error(msg.str());
+  parallel(n, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+      std::array<std::uint32_t, Dim> c{};
+      for (int a = 0; a < Dim; ++a) {
+        T& x = positions[a][i];
+        if (!std::isfinite(x)) {
+          std::ostringstream msg;
+          msg << "CellList::sort: particle " << i << " has a non-finite position (axis " << a
+              << " = " << x << ")";
+          throw std::domain_error(msg.str());
+        }
+        if (spec_.periodic[a] && (x < spec_.lower[a] || x >= spec_.upper[a])) {
+          x = spec_.lower[a] + std::fmod(x - spec_.lower[a], length_[a]);
+          if (x < spec_.lower[a])
+            x += length_[a];
+          if (x >= spec_.upper[a])
+            x = spec_.lower[a]; // fmod rounding at exactly one period
+        }
+        // Sub-cell coordinate: sub_cells_per_axis per cell edge. The Morton key of the
+        // sub-cell is the cell's key followed by the sub-cell's bits, so sorting by it orders
+        // particles by cell and, inside a cell, by sub-cell: consecutive particles (one SIMD
+        // batch) are close in space, so a batch outside the support is common and cheap to
+        // skip (see skips_empty_batches in gather.hpp).
+        const T sub = std::floor((x - spec_.lower[a]) * inv_edge_[a] * T(sub_cells_per_axis));
+        const T last = T(cells_[a] * sub_cells_per_axis - 1);
+        c[a] = std::uint32_t(std::min(std::max(sub, T(0)), last));
       }
-      if (spec_.periodic[a] && (x < spec_.lower[a] || x >= spec_.upper[a])) {
-        x = spec_.lower[a] + std::fmod(x - spec_.lower[a], length_[a]);
-        if (x < spec_.lower[a])
-          x += length_[a];
-        if (x >= spec_.upper[a])
-          x = spec_.lower[a]; // fmod rounding at exactly one period
-      }
-      // Sub-cell coordinate: sub_cells_per_axis per cell edge. The Morton key of the sub-cell
-      // is the cell's key followed by the sub-cell's bits, so sorting by it orders particles
-      // by cell and, inside a cell, by sub-cell: consecutive particles (one SIMD batch) are
-      // close in space, and a batch outside the support is then common and cheap to skip.
-      const T sub = std::floor((x - spec_.lower[a]) * inv_edge_[a] * T(sub_cells_per_axis));
-      const T last = T(cells_[a] * sub_cells_per_axis - 1);
-      c[a] = std::uint32_t(std::min(std::max(sub, T(0)), last));
+      keys_[i] = morton_encode<Dim>(c);
     }
-    keys_[i] = morton_encode<Dim>(c);
-  }
+  });
   sorter_.sort(keys_, order_, sorted_keys_);
   return order_;
 }
@@ -113,11 +117,11 @@ void CellList<T, Dim>::commit(std::uint64_t generation) {
 }
 
 template <Real T, int Dim>
-void CellList<T, Dim>::rebuild(ParticleBuffer<T, Dim>& particles) {
+void CellList<T, Dim>::rebuild(ParticleBuffer<T, Dim>& particles, const ParallelFor& parallel) {
   std::array<std::span<T>, Dim> x;
   for (int a = 0; a < Dim; ++a)
     x[a] = particles.template span<field::Position>(a);
-  particles.apply(sort(x));
+  particles.apply(sort(x, parallel), parallel);
   commit(particles.generation());
 }
 

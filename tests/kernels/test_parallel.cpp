@@ -4,6 +4,7 @@
 
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cstring>
 #include <random>
 
@@ -53,4 +54,41 @@ TEST_CASE("parallel max equals the serial max") {
       [&](std::size_t b, std::size_t e) { return *std::max_element(v.begin() + b, v.begin() + e); },
       1000);
   CHECK(par == serial);
+}
+
+TEST_CASE_TEMPLATE("a rebuild split across threads equals the serial rebuild, bit for bit", T,
+                   float, double) {
+  const T dx = T(0.01);
+  auto set = bt::lattice<T, 3>(20, dx, T(3) * dx, T(0.9), true, 23);
+  std::shuffle(set.x.begin(), set.x.end(), std::mt19937(3));
+  ParticleBuffer<T, 3> serial, parallel;
+  bt::fill(serial, set, dx);
+  bt::fill(parallel, set, dx);
+  for (auto* b : {&serial, &parallel}) // a field of every kind must travel with its particle
+    for (std::size_t i = 0; i < b->size(); ++i) {
+      b->template span<field::Stress>(3)[i] = T(i);
+      b->template span<field::PhaseTag>()[i] = std::uint8_t(i % 3);
+    }
+  CellList<T, 3> a(set.grid), b(set.grid);
+  a.rebuild(serial);
+  biosph::graph::ThreadLimit limit(2);
+  b.rebuild(parallel, biosph::graph::parallel_chunks(100)); // many small chunks
+  REQUIRE(a.cell_count() == b.cell_count());
+  for (std::size_t k = 0; k < a.cell_count(); ++k)
+    REQUIRE(a.cell_particles(k) == b.cell_particles(k));
+  auto same = [&](auto tag, int comps) {
+    for (int c = 0; c < comps; ++c) {
+      auto x = serial.template span<decltype(tag)>(c);
+      auto y = parallel.template span<decltype(tag)>(c);
+      CHECK(std::memcmp(x.data(), y.data(), x.size_bytes()) == 0);
+    }
+  };
+  same(field::Position{}, 3);
+  same(field::Mass{}, 1);
+  same(field::Stress{}, 6);
+  same(field::PhaseTag{}, 1);
+  same(field::Id{}, 1);
+  for (std::size_t i = 0; i < parallel.size(); ++i) // ids still name their original particle
+    REQUIRE(parallel.template span<field::Stress>(3)[i] ==
+            T(parallel.template span<field::Id>()[i]));
 }

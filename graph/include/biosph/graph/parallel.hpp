@@ -43,6 +43,15 @@ T parallel_max(std::size_t n, BlockMax&& block_max, std::size_t grain = 4096) {
       [](T a, T b) { return std::max(a, b); });
 }
 
+/// A kernels::ParallelFor that runs chunks of about `grain` particles on oneTBB (for the
+/// rebuild: CellList::rebuild(buffer, parallel_chunks())).
+inline kernels::ParallelFor parallel_chunks(std::size_t grain = 16384) {
+  return [grain](std::size_t n, const kernels::ChunkBody& body) {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, std::max<std::size_t>(grain, 1)),
+                      [&](const tbb::blocked_range<std::size_t>& r) { body(r.begin(), r.end()); });
+  };
+}
+
 /// Limits the number of TBB worker threads for its lifetime (0 = leave the default).
 class ThreadLimit {
  public:

@@ -4,6 +4,7 @@
 // returned as a short list of contiguous particle ranges, each with the periodic shift of its
 // image; ranges that are adjacent in memory are merged so the SIMD driver sees long runs.
 
+#include "biosph/kernels/parallel_for.hpp"
 #include "biosph/kernels/particle_buffer.hpp"
 #include "biosph/kernels/radix_sort.hpp"
 #include "biosph/kernels/simd.hpp"
@@ -75,11 +76,13 @@ class CellList {
   /// Step 1 of a rebuild: wraps positions on periodic axes into the box, computes Morton keys
   /// and sorts them. Returns the permutation (new k <- old source(k)) that the caller applies to
   /// every particle array before commit(). The returned reference stays valid until the next sort.
-  const Permutation& sort(std::array<std::span<T>, Dim> positions);
+  /// The keys are computed in chunks that `parallel` may run concurrently.
+  const Permutation& sort(std::array<std::span<T>, Dim> positions,
+                          const ParallelFor& parallel = serial_for);
   /// Step 2: builds the cell table for the sorted order, valid for arrays of `generation`.
   void commit(std::uint64_t generation);
   /// sort + apply to every field of the buffer + commit.
-  void rebuild(ParticleBuffer<T, Dim>& particles);
+  void rebuild(ParticleBuffer<T, Dim>& particles, const ParallelFor& parallel = serial_for);
 
   /// Throws StaleCellList unless the table was committed for arrays of this generation.
   void check(std::uint64_t generation) const {
@@ -109,7 +112,7 @@ class CellList {
 
   /// Particles inside a cell are ordered by a finer Morton grid of this many sub-cells per
   /// cell edge (2^sub_cell_bits).
-  static constexpr int sub_cell_bits = 2;
+  static constexpr int sub_cell_bits = 1;
   static constexpr std::uint32_t sub_cells_per_axis = 1u << sub_cell_bits;
 
  private:

@@ -3,6 +3,7 @@
 // host codes use, and the Permutation that reorders every field at once.
 
 #include "biosph/kernels/fields.hpp"
+#include "biosph/kernels/parallel_for.hpp"
 #include "biosph/kernels/simd.hpp"
 
 #include <xsimd/xsimd.hpp>
@@ -44,22 +45,27 @@ class Permutation {
   std::span<const std::uint32_t> sources() const { return source_; }
   bool is_identity() const { return identity_; }
 
-  /// out[k] = in[source(k)]; in and out must not overlap.
+  /// out[k] = in[source(k)]; in and out must not overlap. Chunks of k may run concurrently.
   template <class T>
-  void apply(std::span<const T> in, std::span<T> out) const {
+  void apply(std::span<const T> in, std::span<T> out,
+             const ParallelFor& parallel = serial_for) const {
     if (in.size() < size() || out.size() < size())
       throw std::invalid_argument("Permutation::apply: arrays shorter than the permutation");
-    for (std::size_t k = 0; k < source_.size(); ++k)
-      out[k] = in[source_[k]];
+    const std::uint32_t* src = source_.data();
+    parallel(source_.size(), [&](std::size_t begin, std::size_t end) {
+      for (std::size_t k = begin; k < end; ++k)
+        out[k] = in[src[k]];
+    });
   }
 
   /// Reorders v in place through scratch (resized to v's size if needed; reused across calls).
   template <class T, class Alloc>
-  void apply_in_place(std::vector<T, Alloc>& v, std::vector<T, Alloc>& scratch) const {
+  void apply_in_place(std::vector<T, Alloc>& v, std::vector<T, Alloc>& scratch,
+                      const ParallelFor& parallel = serial_for) const {
     if (identity_)
       return;
     scratch.resize(v.size());
-    apply(std::span<const T>(v), std::span<T>(scratch));
+    apply(std::span<const T>(v), std::span<T>(scratch), parallel);
     for (std::size_t k = source_.size(); k < v.size(); ++k)
       scratch[k] = v[k]; // padding
     v.swap(scratch);
@@ -272,15 +278,16 @@ class ParticleBuffer {
     return {column<Tag>().data[c].data(), n_};
   }
 
-  /// Reorders every field by p (new k <- old p.source(k)) and advances the generation.
-  void apply(const Permutation& p) {
+  /// Reorders every field by p (new k <- old p.source(k)) and advances the generation; each
+  /// array is permuted in chunks that `parallel` may run concurrently.
+  void apply(const Permutation& p, const ParallelFor& parallel = serial_for) {
     if (p.size() != n_)
       throw std::invalid_argument("ParticleBuffer::apply: permutation of " +
                                   std::to_string(p.size()) + " particles applied to " +
                                   std::to_string(n_));
     if (p.is_identity())
       return; // order unchanged: views and cell lists stay valid
-    for_each_array([&](auto& v) { p.apply_in_place(v, scratch_for(v)); });
+    for_each_array([&](auto& v) { p.apply_in_place(v, scratch_for(v), parallel); });
     ++generation_;
   }
 
