@@ -15,6 +15,16 @@ target_include_directories(test_kernels PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(test_kernels PRIVATE biosph::kernels biosph::graph doctest::doctest)
 doctest_discover_tests(test_kernels ADD_LABELS 0 PROPERTIES LABELS kernels)
 
+add_executable(test_graph kernels/main.cpp graph/test_pipeline.cpp graph/test_scheduler.cpp)
+target_include_directories(test_graph PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(test_graph PRIVATE biosph::graph doctest::doctest)
+doctest_discover_tests(test_graph ADD_LABELS 0 PROPERTIES LABELS graph)
+
+add_executable(test_physics kernels/main.cpp physics/test_integrator.cpp)
+target_include_directories(test_physics PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(test_physics PRIVATE biosph::graph doctest::doctest)
+doctest_discover_tests(test_physics ADD_LABELS 0 PROPERTIES LABELS physics)
+
 # The installed package, consumed by a separate CMake project (tests/install).
 add_test(NAME install.consumer
   COMMAND ${CMAKE_COMMAND}

@@ -78,15 +78,29 @@ void scalar_laplacian(const CellList<T, Dim>& cells, const CubicSpline<T, Dim>& 
   run_gather(cells, kernel, view, eval, backend, block);
 }
 
-template <Real T, int Dim>
-T max_speed(const SpeedView<T, Dim>& view, Backend backend, std::size_t begin, std::size_t end) {
+template <class Tag, class ViewT>
+auto max_norm(const ViewT& view, Backend backend, std::size_t begin, std::size_t end) {
+  using T = typename ViewT::real_type;
+  constexpr int Dim = ViewT::dim;
   view.validate();
   if (end > view.size() || begin > end)
-    throw std::out_of_range("max_speed: particle range outside the view");
-  const MaxSpeed<T, Dim> red{view.template get_all<field::Velocity>()};
+    throw std::out_of_range(std::string("max |") + Tag::name +
+                            "|: particle range outside the view");
+  const MaxNorm<T, Dim> red{view.template get_all<Tag>()};
   return backend == Backend::scalar
-             ? reduce_max_scalar<MaxSpeed<T, Dim>, T>(red, begin, end)
-             : reduce_max_simd<Arch, MaxSpeed<T, Dim>, T>(red, begin, end, view.size());
+             ? reduce_max_scalar<MaxNorm<T, Dim>, T>(red, begin, end)
+             : reduce_max_simd<Arch, MaxNorm<T, Dim>, T>(red, begin, end, view.size());
+}
+
+template <Real T, int Dim>
+T max_speed(const SpeedView<T, Dim>& view, Backend backend, std::size_t begin, std::size_t end) {
+  return max_norm<field::Velocity>(view, backend, begin, end);
+}
+
+template <Real T, int Dim>
+T max_acceleration(const AccelerationView<T, Dim>& view, Backend backend, std::size_t begin,
+                   std::size_t end) {
+  return max_norm<field::Acceleration>(view, backend, begin, end);
 }
 
 // Explicit instantiations: float/double x 2D/3D.
@@ -137,5 +151,13 @@ template float max_speed(const SpeedView<float, 2>&, Backend, std::size_t, std::
 template float max_speed(const SpeedView<float, 3>&, Backend, std::size_t, std::size_t);
 template double max_speed(const SpeedView<double, 2>&, Backend, std::size_t, std::size_t);
 template double max_speed(const SpeedView<double, 3>&, Backend, std::size_t, std::size_t);
+template float max_acceleration(const AccelerationView<float, 2>&, Backend, std::size_t,
+                                std::size_t);
+template float max_acceleration(const AccelerationView<float, 3>&, Backend, std::size_t,
+                                std::size_t);
+template double max_acceleration(const AccelerationView<double, 2>&, Backend, std::size_t,
+                                 std::size_t);
+template double max_acceleration(const AccelerationView<double, 3>&, Backend, std::size_t,
+                                 std::size_t);
 
 } // namespace biosph::kernels

@@ -140,10 +140,11 @@ struct ScalarLaplacian {
   void store(std::size_t a, const std::array<T, terms>& s) const { laplacian[a] = s[0]; }
 };
 
-/// Largest speed |v| over particles (a reduce evaluator, for the time-step rule of sec. 10).
+/// Largest Euclidean norm of a vector field over particles (a reduce evaluator, for the
+/// time-step rule of sec. 10: |v|max and |a|max).
 template <Real T, int Dim>
-struct MaxSpeed {
-  std::array<const T*, Dim> velocity;
+struct MaxNorm {
+  std::array<const T*, Dim> velocity; ///< components of the vector field
   template <class Ld>
   std::array<typename Ld::value_type, Dim> load(std::size_t k, const Ld& ld) const {
     std::array<typename Ld::value_type, Dim> v;
@@ -191,6 +192,8 @@ template <Real T, int Dim>
 using LaplacianView = View<T, Dim, In<field::Position>, In<field::Mass>, In<field::Density>>;
 template <Real T, int Dim>
 using SpeedView = View<T, Dim, In<field::Velocity>>;
+template <Real T, int Dim>
+using AccelerationView = View<T, Dim, In<field::Acceleration>>;
 
 // Each pass checks that the cell list matches the view's generation (StaleCellList otherwise)
 // and that every field of the view is bound.
@@ -215,6 +218,10 @@ void scalar_laplacian(const CellList<T, Dim>& cells, const CubicSpline<T, Dim>& 
 /// max |v| over particles [begin, end) (lowest() if the range is empty).
 template <Real T, int Dim>
 T max_speed(const SpeedView<T, Dim>& view, Backend backend, std::size_t begin, std::size_t end);
+/// max |a| over particles [begin, end) (lowest() if the range is empty).
+template <Real T, int Dim>
+T max_acceleration(const AccelerationView<T, Dim>& view, Backend backend, std::size_t begin,
+                   std::size_t end);
 
 // The passes are declared, not defined, here: src/operators.cpp instantiates them for float and
 // double in 2D and 3D, compiled once with the build's instruction set, so no caller ever

@@ -1,0 +1,280 @@
+#pragma once
+// A pipeline of stages run as a oneTBB flow graph (DESIGN.md "Stages and the graph").
+//
+// Edges come from the stages' declared views, in the order the stages were added: stage j
+// depends on an earlier stage i if j reads what i writes (read after write), writes what i
+// reads (write after read) or writes what i writes (write after write). Two writers of a field
+// are therefore always ordered, by insertion. Redundant edges (implied through another stage)
+// are dropped, so stages with no path between them run concurrently. Inside a node the stage
+// runs over blocks of Morton-contiguous cells with tbb::parallel_for, unless it asks to be
+// called once (Granularity::whole). The graph is built on the first run and reused.
+
+#include "biosph/graph/parallel.hpp"
+#include "biosph/kernels/cell_list.hpp"
+#include "biosph/kernels/operators.hpp"
+#include "biosph/kernels/particle_buffer.hpp"
+#include "biosph/physics/stage.hpp"
+
+#include <oneapi/tbb/flow_graph.h>
+#include <oneapi/tbb/task_arena.h>
+
+#include <algorithm>
+#include <cstddef>
+#include <functional>
+#include <memory>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <type_traits>
+#include <utility>
+#include <vector>
+
+namespace biosph::graph {
+
+/// An exception thrown inside a stage, re-thrown to the caller of Pipeline::run with the
+/// stage's name in front of the original message.
+class StageError : public std::runtime_error {
+ public:
+  StageError(std::string stage, const std::string& message)
+      : std::runtime_error("stage '" + stage + "': " + message)
+      , stage_(std::move(stage)) {}
+  const std::string& stage() const { return stage_; }
+
+ private:
+  std::string stage_;
+};
+
+namespace detail {
+template <class Tag, class List>
+struct field_index;
+template <class Tag, class... Ts>
+struct field_index<Tag, kernels::FieldList<Ts...>> {
+  static constexpr int value = [] {
+    constexpr bool match[] = {std::is_same_v<Tag, Ts>...};
+    for (int k = 0; k < int(sizeof...(Ts)); ++k)
+      if (match[k])
+        return k;
+    return -1;
+  }();
+};
+
+template <class ViewT>
+struct view_access;
+template <class T, int D, class... A>
+struct view_access<kernels::View<T, D, A...>> {
+  static void collect(std::vector<int>& reads, std::vector<int>& writes) {
+    (add<A>(reads, writes), ...);
+  }
+  template <class Acc>
+  static void add(std::vector<int>& reads, std::vector<int>& writes) {
+    constexpr int id = field_index<typename Acc::tag, kernels::AllFields>::value;
+    static_assert(id >= 0, "a stage's view names a field that ParticleBuffer does not own");
+    (Acc::writable ? writes : reads).push_back(id);
+  }
+};
+
+const char* field_name(int id);
+} // namespace detail
+
+/// A directed edge between stages (by index in insertion order): `from` runs before `to`.
+struct StageEdge {
+  std::size_t from, to;
+  bool operator==(const StageEdge&) const = default;
+};
+
+template <kernels::Real T, int Dim>
+class Pipeline {
+ public:
+  using Buffer = kernels::ParticleBuffer<T, Dim>;
+  using Cells = kernels::CellList<T, Dim>;
+
+  /// Stages run on `particles` with neighbours from `cells` (rebuilt by the caller between
+  /// runs as needed). With an arena, the graph is built and run inside it.
+  Pipeline(Buffer& particles, const Cells& cells, std::size_t cell_grain = default_cell_grain,
+           tbb::task_arena* arena = nullptr)
+      : particles_(&particles)
+      , cells_(&cells)
+      , grain_(cell_grain)
+      , arena_(arena) {}
+  Pipeline(const Pipeline&) = delete;
+  Pipeline& operator=(const Pipeline&) = delete;
+
+  /// Appends a stage; returns its index. Not allowed once the pipeline has run.
+  template <class S>
+  std::size_t add(S stage) {
+    static_assert(physics::check_stage<S>());
+    static_assert(std::is_same_v<typename S::view_type::real_type, T> && S::view_type::dim == Dim,
+                  "the stage's Real or Dim differs from the pipeline's");
+    if (graph_)
+      throw std::logic_error("Pipeline::add: stage '" + std::string(S::name) +
+                             "' added after the first run (the graph is built once)");
+    Node node;
+    node.name = S::name;
+    detail::view_access<typename S::view_type>::collect(node.reads, node.writes);
+    node.body = [this, stage = std::move(stage)](const physics::StepInfo& info) {
+      const auto view = physics::make_view<typename S::view_type>(*particles_);
+      cells_->check(view.generation());
+      if constexpr (physics::granularity_of<S>() == physics::Granularity::whole) {
+        stage(view, *cells_, kernels::all_cells(*cells_), info);
+      } else {
+        for_each_cell_block(
+            cells_->cell_count(),
+            [&](kernels::CellBlock block) { stage(view, *cells_, block, info); }, grain_);
+      }
+    };
+    nodes_.push_back(std::move(node));
+    derive_edges();
+    return nodes_.size() - 1;
+  }
+
+  /// Runs every stage once, respecting the derived order. An exception in a stage reaches the
+  /// caller as StageError; the pipeline can be run again afterwards.
+  void run(const physics::StepInfo& info) {
+    auto go = [&] {
+      if (!graph_)
+        build_graph();
+      info_ = info;
+      start_->try_put(tbb::flow::continue_msg());
+      try {
+        graph_->wait_for_all();
+      } catch (...) {
+        graph_->reset(); // a cancelled graph must be reset before it runs again
+        throw;
+      }
+    };
+    if (arena_)
+      arena_->execute(go);
+    else
+      go();
+  }
+
+  std::size_t size() const { return nodes_.size(); }
+  const std::string& stage_name(std::size_t i) const { return nodes_.at(i).name; }
+  /// The edges that remain after redundant ones are dropped, sorted by (from, to).
+  const std::vector<StageEdge>& edges() const { return edges_; }
+  /// Whether stage i runs before stage j (a path of edges from i to j).
+  bool ordered(std::size_t i, std::size_t j) const {
+    return j < ancestors_.size() && i < ancestors_[j].size() && ancestors_[j][i];
+  }
+
+  /// The graph in Graphviz dot: one box per stage with its reads and writes.
+  std::string dot() const {
+    std::ostringstream out;
+    out << "digraph pipeline {\n  node [shape=box, fontname=monospace];\n";
+    for (std::size_t i = 0; i < nodes_.size(); ++i)
+      out << "  s" << i << " [label=\"" << nodes_[i].name << "\\nreads: " << names(nodes_[i].reads)
+          << "\\nwrites: " << names(nodes_[i].writes) << "\"];\n";
+    for (const auto& e : edges_)
+      out << "  s" << e.from << " -> s" << e.to << ";\n";
+    out << "}\n";
+    return out.str();
+  }
+
+  /// Plain-text summary: stages by wave (a wave's stages may run concurrently).
+  std::string describe() const {
+    std::vector<std::size_t> wave(nodes_.size(), 0);
+    std::size_t waves = 0;
+    for (std::size_t j = 0; j < nodes_.size(); ++j) {
+      for (const auto& e : edges_)
+        if (e.to == j)
+          wave[j] = std::max(wave[j], wave[e.from] + 1);
+      waves = std::max(waves, wave[j] + 1);
+    }
+    std::ostringstream out;
+    for (std::size_t w = 0; w < waves; ++w) {
+      out << "wave " << w << ":";
+      for (std::size_t j = 0; j < nodes_.size(); ++j)
+        if (wave[j] == w)
+          out << " " << nodes_[j].name;
+      out << "\n";
+    }
+    return out.str();
+  }
+
+ private:
+  struct Node {
+    std::string name;
+    std::vector<int> reads, writes;
+    std::function<void(const physics::StepInfo&)> body;
+  };
+
+  static bool intersect(const std::vector<int>& a, const std::vector<int>& b) {
+    for (int x : a)
+      for (int y : b)
+        if (x == y)
+          return true;
+    return false;
+  }
+  static std::string names(const std::vector<int>& ids) {
+    std::string s;
+    for (int id : ids)
+      s += (s.empty() ? "" : ", ") + std::string(detail::field_name(id));
+    return s.empty() ? "-" : s;
+  }
+
+  // Conflicts of the newest stage j with every earlier one, then transitive reduction: visiting
+  // earlier stages from the latest down, a conflict already implied through a later ancestor
+  // needs no edge of its own.
+  void derive_edges() {
+    const std::size_t j = nodes_.size() - 1;
+    const Node& b = nodes_[j];
+    std::vector<bool> reach(nodes_.size(), false);
+    for (std::size_t i = j; i-- > 0;) {
+      const Node& a = nodes_[i];
+      const bool conflict = intersect(a.writes, b.reads) || intersect(a.reads, b.writes) ||
+                            intersect(a.writes, b.writes);
+      if (!conflict || reach[i])
+        continue;
+      edges_.push_back({i, j});
+      reach[i] = true;
+      for (std::size_t k = 0; k < i; ++k)
+        if (ancestors_[i][k])
+          reach[k] = true;
+    }
+    ancestors_.push_back(reach);
+    std::sort(edges_.begin(), edges_.end(), [](const StageEdge& x, const StageEdge& y) {
+      return x.from != y.from ? x.from < y.from : x.to < y.to;
+    });
+  }
+
+  void build_graph() {
+    graph_ = std::make_unique<tbb::flow::graph>();
+    start_ = std::make_unique<tbb::flow::broadcast_node<tbb::flow::continue_msg>>(*graph_);
+    flow_.clear();
+    for (std::size_t i = 0; i < nodes_.size(); ++i)
+      flow_.push_back(std::make_unique<tbb::flow::continue_node<tbb::flow::continue_msg>>(
+          *graph_, [this, i](const tbb::flow::continue_msg&) {
+            try {
+              nodes_[i].body(info_);
+            } catch (const StageError&) {
+              throw;
+            } catch (const std::exception& e) {
+              throw StageError(nodes_[i].name, e.what());
+            } catch (...) {
+              throw StageError(nodes_[i].name, "unknown exception");
+            }
+          }));
+    std::vector<bool> has_predecessor(nodes_.size(), false);
+    for (const auto& e : edges_) {
+      tbb::flow::make_edge(*flow_[e.from], *flow_[e.to]);
+      has_predecessor[e.to] = true;
+    }
+    for (std::size_t i = 0; i < nodes_.size(); ++i)
+      if (!has_predecessor[i])
+        tbb::flow::make_edge(*start_, *flow_[i]);
+  }
+
+  Buffer* particles_;
+  const Cells* cells_;
+  std::size_t grain_;
+  tbb::task_arena* arena_;
+  std::vector<Node> nodes_;
+  std::vector<StageEdge> edges_;
+  std::vector<std::vector<bool>> ancestors_; // ancestors_[j][i]: i runs before j
+  physics::StepInfo info_;
+  std::unique_ptr<tbb::flow::graph> graph_;
+  std::unique_ptr<tbb::flow::broadcast_node<tbb::flow::continue_msg>> start_;
+  std::vector<std::unique_ptr<tbb::flow::continue_node<tbb::flow::continue_msg>>> flow_;
+};
+
+} // namespace biosph::graph

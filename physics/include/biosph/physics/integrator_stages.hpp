@@ -1,0 +1,104 @@
+#pragma once
+// The stages of the velocity-Verlet scheme (MODEL.md sec. 10, the paper's Eqs. 35-39):
+//   v^{n+1/2} = v^n + dt/2 a^n              HalfKick
+//   r^{n+1/2} = r^n + dt/2 v^{n+1/2}        HalfDrift
+//   (rates at n+1/2: continuity, stress rate, nutrient rate -- the physics stages)
+//   f^{n+1}   = f^n + dt (df/dt)^{n+1/2}    RateUpdate<Value, Rate> for rho, S, C
+//   r^{n+1}   = r^{n+1/2} + dt/2 v^{n+1/2}  HalfDrift
+//   (a^{n+1}: BodyForce, then the force stages add to it)
+//   v^{n+1}   = v^{n+1/2} + dt/2 a^{n+1}    HalfKick
+// Each is per particle: it touches only the particles of the cells it is given.
+
+#include "biosph/physics/stage.hpp"
+
+#include <array>
+
+namespace biosph::physics {
+
+namespace fld = kernels::field;
+using kernels::In;
+using kernels::Out;
+
+/// v += dt/2 a (Eqs. 35, 39).
+template <kernels::Real T, int Dim>
+struct HalfKick {
+  using view_type = kernels::View<T, Dim, In<fld::Acceleration>, Out<fld::Velocity>>;
+  static constexpr const char* name = "half_kick";
+  template <class Cells>
+  void operator()(const view_type& v, const Cells& cells, CellBlock block,
+                  const StepInfo& info) const {
+    const auto [first, last] = particle_range(cells, block);
+    const T half_dt = T(0.5 * info.dt);
+    for (int d = 0; d < Dim; ++d) {
+      const T* a = v.template get<fld::Acceleration>(d);
+      T* u = v.template get<fld::Velocity>(d);
+      for (std::size_t i = first; i < last; ++i)
+        u[i] += half_dt * a[i];
+    }
+  }
+};
+
+/// r += dt/2 v (Eqs. 36, 38).
+template <kernels::Real T, int Dim>
+struct HalfDrift {
+  using view_type = kernels::View<T, Dim, In<fld::Velocity>, Out<fld::Position>>;
+  static constexpr const char* name = "half_drift";
+  template <class Cells>
+  void operator()(const view_type& v, const Cells& cells, CellBlock block,
+                  const StepInfo& info) const {
+    const auto [first, last] = particle_range(cells, block);
+    const T half_dt = T(0.5 * info.dt);
+    for (int d = 0; d < Dim; ++d) {
+      const T* u = v.template get<fld::Velocity>(d);
+      T* x = v.template get<fld::Position>(d);
+      for (std::size_t i = first; i < last; ++i)
+        x[i] += half_dt * u[i];
+    }
+  }
+};
+
+/// f += dt df/dt for every component (Eq. 37: density, deviatoric stress, nutrient).
+template <kernels::Real T, int Dim, class ValueTag, class RateTag>
+struct RateUpdate {
+  using view_type = kernels::View<T, Dim, In<RateTag>, Out<ValueTag>>;
+  static constexpr const char* name = ValueTag::name;
+  template <class Cells>
+  void operator()(const view_type& v, const Cells& cells, CellBlock block,
+                  const StepInfo& info) const {
+    const auto [first, last] = particle_range(cells, block);
+    const T dt = T(info.dt);
+    for (int c = 0; c < ValueTag::components(Dim); ++c) {
+      const T* rate = v.template get<RateTag>(c);
+      T* value = v.template get<ValueTag>(c);
+      for (std::size_t i = first; i < last; ++i)
+        value[i] += dt * rate[i];
+    }
+  }
+};
+
+template <kernels::Real T, int Dim>
+using DensityUpdate = RateUpdate<T, Dim, fld::Density, fld::DensityRate>;
+template <kernels::Real T, int Dim>
+using StressUpdate = RateUpdate<T, Dim, fld::Stress, fld::StressRate>;
+template <kernels::Real T, int Dim>
+using NutrientUpdate = RateUpdate<T, Dim, fld::Nutrient, fld::NutrientRate>;
+
+/// a = g: starts the acceleration of a step from the body force (gravity plus a uniform
+/// driving force); the force stages then add their contributions.
+template <kernels::Real T, int Dim>
+struct BodyForce {
+  using view_type = kernels::View<T, Dim, Out<fld::Acceleration>>;
+  static constexpr const char* name = "body_force";
+  std::array<T, Dim> g{}; ///< [m/s^2]
+  template <class Cells>
+  void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
+    const auto [first, last] = particle_range(cells, block);
+    for (int d = 0; d < Dim; ++d) {
+      T* a = v.template get<fld::Acceleration>(d);
+      for (std::size_t i = first; i < last; ++i)
+        a[i] = g[d];
+    }
+  }
+};
+
+} // namespace biosph::physics
