@@ -1,3 +1,5 @@
 find_package(benchmark REQUIRED)
 add_executable(bench_kernels bench_kernels.cpp)
 target_link_libraries(bench_kernels PRIVATE biosph::kernels biosph::graph benchmark::benchmark)
+add_executable(bench_graph bench_graph.cpp)
+target_link_libraries(bench_graph PRIVATE biosph::graph benchmark::benchmark)
