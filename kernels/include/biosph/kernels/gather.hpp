@@ -40,8 +40,9 @@ struct Pair {
   V grad(int axis) const { return f * r[axis]; }
 };
 
-/// Which kernel quantities an evaluator reads: the driver computes only those. An evaluator
-/// states it as `static constexpr KernelTerms kernel_terms`; without it, both.
+/// Which kernel quantities an evaluator reads, stated as `static constexpr KernelTerms
+/// kernel_terms` (default both). `value` takes the W-only path (one sqrt); `gradient` and
+/// `both` evaluate the full kernel, and the compiler drops whatever the evaluator never reads.
 enum class KernelTerms { value, gradient, both };
 
 template <class Eval>
