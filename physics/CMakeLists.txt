@@ -1,10 +1,14 @@
-# biosph::physics: stages and per-pair laws (header-only for now). No TBB, no I/O.
-add_library(biosph_physics INTERFACE)
+# biosph::physics: stages and per-pair laws of MODEL.md. No TBB, no I/O. The pair passes are
+# compiled here, once, with the build's instruction set.
+add_library(biosph_physics src/fluid.cpp)
 add_library(biosph::physics ALIAS biosph_physics)
-set_target_properties(biosph_physics PROPERTIES EXPORT_NAME physics)
-target_include_directories(biosph_physics INTERFACE
+set_target_properties(biosph_physics PROPERTIES EXPORT_NAME physics OUTPUT_NAME biosph_physics
+                                                POSITION_INDEPENDENT_CODE ON)
+target_include_directories(biosph_physics PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(biosph_physics INTERFACE biosph::kernels)
-install(TARGETS biosph_physics EXPORT biosphTargets)
+target_link_libraries(biosph_physics PUBLIC biosph::kernels)
+install(TARGETS biosph_physics EXPORT biosphTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -3,7 +3,7 @@
 // stages:
 //   start:  HalfKick, HalfDrift                       v^{n+1/2}, r^{n+1/2}
 //   mid:    rate stages..., updates, HalfDrift        rates at n+1/2; rho, S, C at n+1; r^{n+1}
-//   forces: BodyForce, force stages...                a^{n+1} (force stages add to a)
+//   forces: state stages..., BodyForce, force stages... a^{n+1} (force stages add to a)
 //   kick:   HalfKick                                  v^{n+1}
 // Before each pair pass (mid, forces) the neighbour structure is re-sorted if particles may
 // have moved more than the skin since the last sort (a bound: sum of max|v| dt/2 over the
@@ -21,8 +21,10 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace biosph::graph {
 
@@ -36,6 +38,7 @@ class VelocityVerlet {
     T skin = 0; ///< re-sort once particles may have moved this far [m]; 0: before every pass
     std::uint64_t rebuild_every = 0; ///< also re-sort every N steps (0: by the skin only)
     std::array<T, Dim> body_force{}; ///< gravity plus a uniform driving force [m/s^2]
+    double body_force_ramp = 0;      ///< ramp g in over this time [s] (0: no ramp)
     bool update_density = true;      ///< rho += dt drho/dt
     bool update_stress = false;      ///< S += dt dS/dt
     bool update_nutrient = false;    ///< C += dt dC/dt
@@ -56,7 +59,6 @@ class VelocityVerlet {
       throw std::invalid_argument("VelocityVerlet: skin must be >= 0");
     start_.add(physics::HalfKick<T, Dim>{});
     start_.add(physics::HalfDrift<T, Dim>{});
-    forces_.add(physics::BodyForce<T, Dim>{settings.body_force});
   }
 
   /// A stage evaluated at the half step (continuity, velocity gradient, stress rate, ...).
@@ -65,11 +67,18 @@ class VelocityVerlet {
     require_setup("add_rate_stage");
     mid_.add(std::move(stage));
   }
+  /// A stage that derives state at the full step before the forces (equation of state, wall
+  /// extrapolation); runs before the body force.
+  template <class S>
+  void add_state_stage(S stage) {
+    require_setup("add_state_stage");
+    state_stages_.push_back([stage](Pipeline<T, Dim>& p) { p.add(stage); });
+  }
   /// A stage that adds its contribution to the acceleration at the full step.
   template <class S>
   void add_force_stage(S stage) {
     require_setup("add_force_stage");
-    forces_.add(std::move(stage));
+    force_stages_.push_back([stage](Pipeline<T, Dim>& p) { p.add(stage); });
   }
 
   /// Sorts the particles and computes a^0. Call once before the first step.
@@ -82,6 +91,11 @@ class VelocityVerlet {
       if (settings_.update_nutrient)
         mid_.add(physics::NutrientUpdate<T, Dim>{});
       mid_.add(physics::HalfDrift<T, Dim>{});
+      for (auto& add : state_stages_)
+        add(forces_);
+      forces_.add(physics::BodyForce<T, Dim>{settings_.body_force, settings_.body_force_ramp});
+      for (auto& add : force_stages_)
+        add(forces_);
       kick_.add(physics::HalfKick<T, Dim>{});
       initialised_ = true;
     }
@@ -164,6 +178,7 @@ class VelocityVerlet {
   Settings settings_;
   tbb::task_arena* arena_;
   Pipeline<T, Dim> start_, mid_, forces_, kick_;
+  std::vector<std::function<void(Pipeline<T, Dim>&)>> state_stages_, force_stages_;
   bool initialised_ = false;
   double time_ = 0;
   double moved_ = 0; // bound on any particle's displacement since the last sort [m]

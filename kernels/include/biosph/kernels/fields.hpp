@@ -55,6 +55,7 @@ struct Pressure         : Field<Shape::scalar>           { static constexpr cons
 struct Stress           : Field<Shape::symmetric_tensor> { static constexpr const char* name = "deviatoric_stress"; };
 struct StressRate       : Field<Shape::symmetric_tensor> { static constexpr const char* name = "deviatoric_stress_rate"; };
 struct VelocityGradient : Field<Shape::tensor>           { static constexpr const char* name = "velocity_gradient"; };
+struct MirrorVelocity   : Field<Shape::vector>           { static constexpr const char* name = "mirror_velocity"; };
 struct Nutrient         : Field<Shape::scalar>           { static constexpr const char* name = "nutrient"; };
 struct NutrientRate     : Field<Shape::scalar>           { static constexpr const char* name = "nutrient_rate"; };
 struct PhaseTag         : Field<Shape::scalar, FieldKind::u8>  { static constexpr const char* name = "phase"; };
@@ -69,10 +70,11 @@ template <class... Tags>
 struct FieldList {};
 
 /// Every field a ParticleBuffer owns.
-using AllFields = FieldList<field::Position, field::Velocity, field::Acceleration, field::Mass,
-                            field::Density, field::DensityRate, field::Pressure, field::Stress,
-                            field::StressRate, field::VelocityGradient, field::Nutrient,
-                            field::NutrientRate, field::PhaseTag, field::Flags, field::Id>;
+using AllFields =
+    FieldList<field::Position, field::Velocity, field::Acceleration, field::Mass, field::Density,
+              field::DensityRate, field::Pressure, field::Stress, field::StressRate,
+              field::VelocityGradient, field::MirrorVelocity, field::Nutrient, field::NutrientRate,
+              field::PhaseTag, field::Flags, field::Id>;
 
 /// The C++ type that stores one component of field Tag when the simulation runs in Real.
 template <class Tag, class RealT>

@@ -65,6 +65,18 @@ constexpr bool skips_empty_batches() {
     return false;
 }
 
+/// Whether particle a takes part as the particle being updated: an evaluator may provide
+/// `bool wants(std::size_t a) const` (e.g. wall extrapolation updates wall particles only);
+/// without it, every particle does. Neighbours b are never filtered here (the evaluator
+/// weighs them).
+template <class Eval>
+bool wants_particle(const Eval& eval, std::size_t a) {
+  if constexpr (requires { eval.wants(a); })
+    return eval.wants(a);
+  else
+    return true;
+}
+
 /// Positions of the particles a driver runs over (component pointers).
 template <Real T, int Dim>
 using PositionArrays = std::array<const T*, Dim>;
@@ -153,6 +165,8 @@ void gather_scalar(const Cells& cells, const std::type_identity_t<PositionArrays
     const int n_ranges = cells.neighbour_ranges(k, ranges);
     const auto [first, last] = cells.cell_particles(k);
     for (std::size_t a = first; a < last; ++a) {
+      if (!wants_particle(eval, a))
+        continue;
       const auto side_a = eval.load(a, ld);
       std::array<T, terms> sum{};
       for (int q = 0; q < n_ranges; ++q) {
@@ -196,6 +210,8 @@ void gather_simd(const Cells& cells, const std::type_identity_t<PositionArrays<T
     const int n_ranges = cells.neighbour_ranges(k, ranges);
     const auto [first, last] = cells.cell_particles(k);
     for (std::size_t a = first; a < last; ++a) {
+      if (!wants_particle(eval, a))
+        continue;
       const auto side_a = eval.load(a, broadcast);
       std::array<B, terms> acc;
       acc.fill(B(T(0)));

@@ -12,6 +12,9 @@
 #include "biosph/physics/stage.hpp"
 
 #include <array>
+#include <cmath>
+#include <cstdint>
+#include <numbers>
 
 namespace biosph::physics {
 
@@ -83,20 +86,33 @@ using StressUpdate = RateUpdate<T, Dim, fld::Stress, fld::StressRate>;
 template <kernels::Real T, int Dim>
 using NutrientUpdate = RateUpdate<T, Dim, fld::Nutrient, fld::NutrientRate>;
 
-/// a = g: starts the acceleration of a step from the body force (gravity plus a uniform
-/// driving force); the force stages then add their contributions.
+/// a = g for particles that move freely, starting the acceleration of a step (the force
+/// stages then add theirs); a wall keeps its prescribed acceleration. g may be ramped in as in
+/// Adami, Hu & Adams (2012): g(t) = g 0.5 (sin((-0.5 + t/t_d) pi) + 1) for t < t_d.
 template <kernels::Real T, int Dim>
 struct BodyForce {
-  using view_type = kernels::View<T, Dim, Out<fld::Acceleration>>;
+  using view_type = kernels::View<T, Dim, In<fld::PhaseTag>, Out<fld::Acceleration>>;
   static constexpr const char* name = "body_force";
-  std::array<T, Dim> g{}; ///< [m/s^2]
+  std::array<T, Dim> g{}; ///< gravity plus a uniform driving force [m/s^2]
+  double ramp_time = 0;   ///< t_d [s]; 0: full g from the start
+
+  /// Fraction of g applied at time t.
+  double ramp(double t) const {
+    if (ramp_time <= 0 || t >= ramp_time)
+      return 1;
+    return 0.5 * (std::sin((-0.5 + t / ramp_time) * std::numbers::pi) + 1);
+  }
   template <class Cells>
-  void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
+  void operator()(const view_type& v, const Cells& cells, CellBlock block,
+                  const StepInfo& info) const {
     const auto [first, last] = particle_range(cells, block);
+    const T f = T(ramp(info.time + info.dt)); // the force at the end of the step
+    const std::uint8_t* phase = v.template get<fld::PhaseTag>();
     for (int d = 0; d < Dim; ++d) {
       T* a = v.template get<fld::Acceleration>(d);
       for (std::size_t i = first; i < last; ++i)
-        a[i] = g[d];
+        if (phase[i] != std::uint8_t(kernels::Phase::wall))
+          a[i] = f * g[d];
     }
   }
 };

@@ -1,0 +1,66 @@
+#pragma once
+// The weakly compressible fluid with Adami walls (MODEL.md secs. 4-7, 10) assembled on the
+// velocity-Verlet integrator:
+//   rates (n+1/2):  continuity (Eq. 12), walls included with their own velocity v_s
+//   state (n+1):    Tait equation of state (Eq. 23), then wall p, rho, v_w (Eqs. 25-28)
+//   forces (n+1):   body force (gravity, driving force, optional ramp), then pressure +
+//                   Morris viscous momentum (sec. 5/6), then the guard
+// The viscous term is the Morris, Fox & Zhu (1997) form for fluid-fluid and fluid-wall pairs.
+
+#include "biosph/graph/integrator.hpp"
+#include "biosph/physics/fluid.hpp"
+#include "biosph/physics/guard.hpp"
+#include "biosph/physics/sph_stages.hpp"
+#include "biosph/physics/time_step.hpp"
+
+namespace biosph::graph {
+
+template <kernels::Real T, int Dim>
+struct FluidModel {
+  physics::FluidParams fluid;
+  T dx = 0;                                    ///< particle spacing [m]
+  T h_over_dx = T(kernels::default_h_over_dx); ///< MODEL.md sec. 2
+  std::array<T, Dim> g{};                      ///< gravity + driving force [m/s^2]
+  double g_ramp = 0;                           ///< ramp g in over this time [s]
+  T skin = 0;                                  ///< re-sort distance [m]
+
+  kernels::CubicSpline<T, Dim> kernel() const {
+    return kernels::CubicSpline<T, Dim>::from_spacing(dx, h_over_dx);
+  }
+  /// The cell list's search radius: support 2h plus twice the skin.
+  T cutoff() const { return kernel().support() + T(2) * skin; }
+
+  typename VelocityVerlet<T, Dim>::Settings integrator_settings() const {
+    typename VelocityVerlet<T, Dim>::Settings s;
+    s.skin = skin;
+    s.body_force = g;
+    s.body_force_ramp = g_ramp;
+    s.update_density = true;
+    return s;
+  }
+
+  /// Eq. 40 with the fluid's sound speed and viscosity.
+  physics::TimeStepRule time_step_rule(double safety = 1.0) const {
+    physics::TimeStepRule r;
+    r.h = double(kernel().h());
+    r.sound_speed = fluid.sound_speed;
+    r.kinematic_viscosity = fluid.kinematic_viscosity();
+    r.safety = safety;
+    return r;
+  }
+
+  /// Adds the fluid's stages to vv (before vv.initialise()).
+  void install(VelocityVerlet<T, Dim>& vv, const kernels::GridSpec<T, Dim>& domain) const {
+    fluid.validate();
+    if (!(dx > T(0)))
+      throw std::invalid_argument("fluid model: dx must be > 0");
+    const auto w = kernel();
+    vv.add_rate_stage(physics::ContinuityStage<T, Dim>{w});
+    vv.add_state_stage(physics::TaitEquationOfState<T, Dim>{fluid});
+    vv.add_state_stage(physics::WallExtrapolationStage<T, Dim>{w, fluid, g, g_ramp});
+    vv.add_force_stage(physics::FluidMomentumStage<T, Dim>{w, fluid});
+    vv.add_force_stage(physics::Guard<T, Dim>{domain, T(0)});
+  }
+};
+
+} // namespace biosph::graph

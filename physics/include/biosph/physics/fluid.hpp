@@ -1,0 +1,277 @@
+#pragma once
+// Weakly compressible fluid with Adami dummy-particle walls (MODEL.md secs. 5, 6, 7):
+//   equation of state (Eq. 23, Tait, gamma = 7)   p = c0^2 rho0 / gamma ((rho/rho0)^gamma - 1)
+//   momentum (Eqs. 14/15 with the erratum of sec. 5, sigma = -p I for the pressure part)
+//     dv_a/dt = - sum_b m_b (p_a/rho_a^2 + p_b/rho_b^2) grad_a W_ab
+//               + sum_b m_b (mu_a + mu_b) v_ab' (r_ab . grad_a W_ab) / (rho_a rho_b (r^2 + eps))
+//               + g
+//     with the Morris, Fox & Zhu (1997) viscous term (MODEL.md sec. 6 accepts it), eps = 0.01 h^2,
+//     and v_ab' = v_a - v_w for a wall neighbour (its mirrored no-slip velocity, Eq. 25)
+//   walls (Eqs. 25-28, with the erratum: the numerator of Eq. 25 is sum v_f W_wf)
+//     p_w = (sum_f p_f W_wf + (g - a_w) . sum_f rho_f r_wf W_wf) / sum_f W_wf
+//     v_w = 2 v_s - sum_f v_f W_wf / sum_f W_wf,   rho_w from p_w by the inverse Tait law
+//     no fluid neighbour: p_w = 0, v_w = v_s, rho_w = rho0.
+// A wall particle's Velocity is its own prescribed velocity v_s (the continuity equation and
+// the drift use it); its Acceleration is its prescribed acceleration a_w (zero for a fixed or
+// steadily moving wall); MirrorVelocity holds v_w for the viscous term.
+
+#include "biosph/kernels/cell_list.hpp"
+#include "biosph/kernels/cubic_spline.hpp"
+#include "biosph/kernels/fields.hpp"
+#include "biosph/kernels/gather.hpp"
+#include "biosph/kernels/operators.hpp"
+#include "biosph/kernels/particle_buffer.hpp"
+#include "biosph/physics/integrator_stages.hpp"
+#include "biosph/physics/stage.hpp"
+
+#include <array>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <type_traits>
+
+namespace biosph::physics {
+
+namespace fld = kernels::field;
+using kernels::In;
+using kernels::Out;
+
+/// Fluid material and numerics (SI units).
+struct FluidParams {
+  double rho0 = 1000;           ///< reference density [kg/m^3]
+  double sound_speed = 0;       ///< artificial sound speed c0 [m/s] (see sound_speed_for)
+  double gamma = 7;             ///< Tait exponent (Eq. 23)
+  double dynamic_viscosity = 0; ///< mu [Pa s]
+
+  double b() const { return sound_speed * sound_speed * rho0 / gamma; }
+  double kinematic_viscosity() const { return dynamic_viscosity / rho0; }
+  void validate() const {
+    auto bad = [](const std::string& what) { throw std::invalid_argument("fluid: " + what); };
+    if (!(rho0 > 0) || !std::isfinite(rho0))
+      bad("reference density must be > 0, got " + std::to_string(rho0));
+    if (!(sound_speed > 0) || !std::isfinite(sound_speed))
+      bad("sound speed must be > 0, got " + std::to_string(sound_speed));
+    if (!(gamma >= 1))
+      bad("Tait exponent gamma must be >= 1, got " + std::to_string(gamma));
+    if (!(dynamic_viscosity >= 0) || !std::isfinite(dynamic_viscosity))
+      bad("dynamic viscosity must be >= 0, got " + std::to_string(dynamic_viscosity));
+  }
+};
+
+/// c0 = max(10 U_max, 10 sqrt(|g| H)) (MODEL.md sec. 6): Mach < 0.1 and a hydrostatic density
+/// variation below about 1 %.
+inline double sound_speed_for(double max_speed, double gravity, double depth) {
+  return std::max(10 * max_speed, 10 * std::sqrt(std::abs(gravity) * depth));
+}
+
+/// Pressure from density for fluid particles (Eq. 23); other phases are left alone.
+template <kernels::Real T, int Dim>
+struct TaitEquationOfState {
+  using view_type = kernels::View<T, Dim, In<fld::Density>, In<fld::PhaseTag>, Out<fld::Pressure>>;
+  static constexpr const char* name = "equation_of_state";
+  FluidParams fluid;
+  template <class Cells>
+  void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
+    const auto [first, last] = particle_range(cells, block);
+    const T* rho = v.template get<fld::Density>();
+    const std::uint8_t* phase = v.template get<fld::PhaseTag>();
+    T* p = v.template get<fld::Pressure>();
+    const double b = fluid.b(), inv_rho0 = 1 / fluid.rho0;
+    const bool tait7 = fluid.gamma == 7;
+    for (std::size_t i = first; i < last; ++i) {
+      if (phase[i] != std::uint8_t(kernels::Phase::fluid) &&
+          phase[i] != std::uint8_t(kernels::Phase::detached))
+        continue;
+      const double x = double(rho[i]) * inv_rho0;
+      const double x2 = x * x;
+      const double xg = tait7 ? x2 * x2 * x2 * x : std::pow(x, fluid.gamma);
+      p[i] = T(b * (xg - 1));
+    }
+  }
+};
+
+// --- Pair evaluators ---------------------------------------------------------------------------
+
+/// Eq. 28 / 25 sums of a wall particle over its fluid neighbours.
+template <kernels::Real T, int Dim>
+struct WallSums {
+  static constexpr int terms = 2 + 2 * Dim; // sum W, sum p W, sum rho r W (Dim), sum v W (Dim)
+  static constexpr kernels::KernelTerms kernel_terms = kernels::KernelTerms::value;
+  const T* pressure;
+  const T* density;
+  std::array<const T*, Dim> velocity;
+  const std::uint8_t* phase;
+  // outputs and constants for store()
+  T* wall_pressure;
+  T* wall_density;
+  std::array<T*, Dim> mirror_velocity;
+  std::array<const T*, Dim> wall_acceleration;
+  std::array<T, Dim> g;
+  FluidParams fluid;
+
+  bool wants(std::size_t a) const { return phase[a] == std::uint8_t(kernels::Phase::wall); }
+
+  template <class V>
+  struct Side {
+    V p, rho, fluid;
+    std::array<V, Dim> v;
+  };
+  template <class Ld>
+  Side<typename Ld::value_type> load(std::size_t k, const Ld& ld) const {
+    using V = typename Ld::value_type;
+    Side<V> s{ld(pressure, k), ld(density, k), ld(phase, k), {}};
+    // phase == fluid (0) -> weight 1, anything else -> 0
+    s.fluid = kernels::select(s.fluid == V(T(0)), V(T(1)), V(T(0)));
+    for (int d = 0; d < Dim; ++d)
+      s.v[d] = ld(velocity[d], k);
+    return s;
+  }
+  template <class V>
+  std::array<V, terms> operator()(const kernels::Pair<V, Dim>& p, const Side<V>&,
+                                  const Side<V>& b) const {
+    std::array<V, terms> c;
+    const V w = b.fluid * p.w;
+    c[0] = w;
+    c[1] = b.p * w;
+    for (int d = 0; d < Dim; ++d) {
+      c[2 + d] = b.rho * p.r[d] * w; // r_wf = r_w - r_f = r_ab
+      c[2 + Dim + d] = b.v[d] * w;
+    }
+    return c;
+  }
+  void store(std::size_t a, const std::array<T, terms>& s) const {
+    if (!(s[0] > T(0))) { // no fluid neighbour
+      wall_pressure[a] = 0;
+      wall_density[a] = T(fluid.rho0);
+      for (int d = 0; d < Dim; ++d)
+        mirror_velocity[d][a] = velocity[d][a];
+      return;
+    }
+    double p = s[1];
+    for (int d = 0; d < Dim; ++d)
+      p += (double(g[d]) - double(wall_acceleration[d][a])) * double(s[2 + d]);
+    p /= double(s[0]);
+    wall_pressure[a] = T(p);
+    // inverse Tait law, argument clamped > 0 (a strongly negative p_w would have none)
+    const double arg = std::max(1 + p / fluid.b(), 1e-6);
+    wall_density[a] = T(fluid.rho0 * std::pow(arg, 1 / fluid.gamma));
+    for (int d = 0; d < Dim; ++d)
+      mirror_velocity[d][a] = T(2 * double(velocity[d][a]) - double(s[2 + Dim + d]) / double(s[0]));
+  }
+};
+
+/// Pressure and Morris viscous acceleration of a fluid particle (walls included as neighbours).
+template <kernels::Real T, int Dim>
+struct FluidMomentum {
+  static constexpr int terms = Dim;
+  static constexpr kernels::KernelTerms kernel_terms = kernels::KernelTerms::gradient;
+  const T* mass;
+  const T* density;
+  const T* pressure;
+  std::array<const T*, Dim> velocity;
+  std::array<const T*, Dim> mirror_velocity;
+  const std::uint8_t* phase;
+  std::array<T*, Dim> acceleration;
+  T two_mu; ///< mu_a + mu_b for a single fluid [Pa s]
+  T eps;    ///< 0.01 h^2 [m^2]
+
+  bool wants(std::size_t a) const {
+    return phase[a] == std::uint8_t(kernels::Phase::fluid) ||
+           phase[a] == std::uint8_t(kernels::Phase::detached);
+  }
+  template <class V>
+  struct Side {
+    V m, rho, p_over_rho2, wall;
+    std::array<V, Dim> v, vw;
+  };
+  template <class Ld>
+  Side<typename Ld::value_type> load(std::size_t k, const Ld& ld) const {
+    using V = typename Ld::value_type;
+    Side<V> s;
+    s.m = ld(mass, k);
+    s.rho = ld(density, k);
+    s.p_over_rho2 = ld(pressure, k) / (s.rho * s.rho);
+    const V ph = ld(phase, k);
+    s.wall = kernels::select(ph == V(T(kernels::Phase::wall)), V(T(1)), V(T(0)));
+    for (int d = 0; d < Dim; ++d) {
+      s.v[d] = ld(velocity[d], k);
+      s.vw[d] = ld(mirror_velocity[d], k);
+    }
+    return s;
+  }
+  template <class V>
+  std::array<V, terms> operator()(const kernels::Pair<V, Dim>& p, const Side<V>& a,
+                                  const Side<V>& b) const {
+    // -m_b (p_a/rho_a^2 + p_b/rho_b^2) F r_ab  +  m_b 2mu v_ab' F r^2 / (rho_a rho_b (r^2+eps))
+    const V pressure_term = V(T(0)) - b.m * (a.p_over_rho2 + b.p_over_rho2) * p.f;
+    const V viscous = b.m * V(two_mu) * p.f * p.r2 / (a.rho * b.rho * (p.r2 + V(eps)));
+    std::array<V, terms> c;
+    for (int d = 0; d < Dim; ++d) {
+      const V vb = b.v[d] + b.wall * (b.vw[d] - b.v[d]); // v_w for a wall neighbour
+      c[d] = pressure_term * p.r[d] + viscous * (a.v[d] - vb);
+    }
+    return c;
+  }
+  void store(std::size_t a, const std::array<T, terms>& s) const {
+    for (int d = 0; d < Dim; ++d)
+      acceleration[d][a] += s[d];
+  }
+};
+
+// --- Compiled passes and their stages -----------------------------------------------------------
+
+template <kernels::Real T, int Dim>
+using WallView = kernels::View<T, Dim, In<fld::Position>, In<fld::Velocity>, In<fld::PhaseTag>,
+                               Out<fld::Pressure>, Out<fld::Density>, Out<fld::MirrorVelocity>,
+                               In<fld::Acceleration>>;
+template <kernels::Real T, int Dim>
+using MomentumView = kernels::View<T, Dim, In<fld::Position>, In<fld::Velocity>, In<fld::Mass>,
+                                   In<fld::Density>, In<fld::Pressure>, In<fld::MirrorVelocity>,
+                                   In<fld::PhaseTag>, Out<fld::Acceleration>>;
+
+/// Wall pressure, density and mirrored velocity (Eqs. 25-28) for the walls of `block`.
+template <kernels::Real T, int Dim>
+void wall_extrapolation(const kernels::CellList<T, Dim>& cells,
+                        const kernels::CubicSpline<T, Dim>& kernel, const WallView<T, Dim>& view,
+                        const FluidParams& fluid, const std::type_identity_t<std::array<T, Dim>>& g,
+                        kernels::Backend backend, CellBlock block);
+/// Adds the pressure and viscous accelerations to the fluid particles of `block`.
+template <kernels::Real T, int Dim>
+void fluid_momentum(const kernels::CellList<T, Dim>& cells,
+                    const kernels::CubicSpline<T, Dim>& kernel, const MomentumView<T, Dim>& view,
+                    const FluidParams& fluid, kernels::Backend backend, CellBlock block);
+
+template <kernels::Real T, int Dim>
+struct WallExtrapolationStage {
+  using view_type = WallView<T, Dim>;
+  static constexpr const char* name = "wall_extrapolation";
+  kernels::CubicSpline<T, Dim> kernel;
+  FluidParams fluid;
+  std::array<T, Dim> g{};
+  double ramp_time = 0; ///< the same ramp as the body force
+  kernels::Backend backend = kernels::Backend::simd;
+  template <class Cells>
+  void operator()(const view_type& v, const Cells& cells, CellBlock block,
+                  const StepInfo& info) const {
+    std::array<T, Dim> g_now = g;
+    const double f = BodyForce<T, Dim>{g, ramp_time}.ramp(info.time + info.dt);
+    for (auto& x : g_now)
+      x = T(f * double(x));
+    wall_extrapolation(cells, kernel, v, fluid, g_now, backend, block);
+  }
+};
+
+template <kernels::Real T, int Dim>
+struct FluidMomentumStage {
+  using view_type = MomentumView<T, Dim>;
+  static constexpr const char* name = "fluid_momentum";
+  kernels::CubicSpline<T, Dim> kernel;
+  FluidParams fluid;
+  kernels::Backend backend = kernels::Backend::simd;
+  template <class Cells>
+  void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
+    fluid_momentum(cells, kernel, v, fluid, backend, block);
+  }
+};
+
+} // namespace biosph::physics

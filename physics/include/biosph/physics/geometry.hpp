@@ -1,0 +1,134 @@
+#pragma once
+// Geometry helpers for setting up a case: fill a box with particles on a lattice, put layers of
+// dummy wall particles around or under a region (moving walls get a velocity), then write the
+// particles into a ParticleBuffer.
+
+#include "biosph/kernels/fields.hpp"
+#include "biosph/kernels/particle_buffer.hpp"
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace biosph::physics {
+
+/// Which sides of a region get walls: lower[a], upper[a] per axis.
+template <int Dim>
+struct Sides {
+  std::array<bool, Dim> lower{}, upper{};
+};
+
+template <kernels::Real T, int Dim>
+class ParticleSet {
+ public:
+  using Vec = std::array<T, Dim>;
+
+  /// Lattice particles at lower + (i + 1/2) dx inside [lower, upper), of density rho and mass
+  /// rho dx^Dim, with velocity v.
+  void add_box(const Vec& lower, const Vec& upper, T dx, kernels::Phase phase, T rho,
+               const Vec& v = {}) {
+    check(lower, upper, dx, "add_box");
+    std::array<long, Dim> n{};
+    for (int a = 0; a < Dim; ++a)
+      n[a] = std::lround(double(upper[a] - lower[a]) / double(dx));
+    for_each_lattice_point(lower, n, dx, [&](const Vec& x) { push(x, v, phase, rho, dx); });
+  }
+
+  /// `layers` layers of wall particles (spacing dx) outside the region [lower, upper] on the
+  /// chosen sides: on a walled axis they extend `layers dx` beyond the region, corners included
+  /// where two walled sides meet; along an axis without walls they span the region only (e.g.
+  /// a periodic axis). v_s is the wall's velocity (a moving plate).
+  void add_walls(const Vec& lower, const Vec& upper, T dx, int layers, const Sides<Dim>& sides,
+                 T rho, const Vec& wall_velocity = {}) {
+    check(lower, upper, dx, "add_walls");
+    if (layers < 1)
+      throw std::invalid_argument("add_walls: need at least one layer, got " +
+                                  std::to_string(layers));
+    Vec lo = lower, hi = upper;
+    std::array<long, Dim> n{};
+    for (int a = 0; a < Dim; ++a) {
+      if (sides.lower[a])
+        lo[a] -= T(layers) * dx;
+      if (sides.upper[a])
+        hi[a] += T(layers) * dx;
+      n[a] = std::lround(double(hi[a] - lo[a]) / double(dx));
+    }
+    for_each_lattice_point(lo, n, dx, [&](const Vec& x) {
+      bool outside = false;
+      for (int a = 0; a < Dim; ++a)
+        outside =
+            outside || (sides.lower[a] && x[a] < lower[a]) || (sides.upper[a] && x[a] > upper[a]);
+      if (outside)
+        push(x, wall_velocity, kernels::Phase::wall, rho, dx);
+    });
+  }
+
+  std::size_t size() const { return x_.size(); }
+  std::size_t count(kernels::Phase p) const {
+    std::size_t c = 0;
+    for (auto q : phase_)
+      c += q == p;
+    return c;
+  }
+
+  /// Replaces the buffer's particles with this set (stable ids 0..n-1 in insertion order).
+  void write(kernels::ParticleBuffer<T, Dim>& buf) const {
+    namespace f = kernels::field;
+    buf.resize(0); // the new particles start from zero in every field
+    buf.resize(size());
+    for (std::size_t i = 0; i < size(); ++i) {
+      for (int a = 0; a < Dim; ++a) {
+        buf.template span<f::Position>(a)[i] = x_[i][a];
+        buf.template span<f::Velocity>(a)[i] = v_[i][a];
+        buf.template span<f::MirrorVelocity>(a)[i] = v_[i][a];
+      }
+      buf.template span<f::Mass>()[i] = mass_[i];
+      buf.template span<f::Density>()[i] = rho_[i];
+      buf.template span<f::PhaseTag>()[i] = std::uint8_t(phase_[i]);
+      buf.template span<f::Id>()[i] = i;
+    }
+  }
+
+ private:
+  static void check(const Vec& lower, const Vec& upper, T dx, const char* what) {
+    if (!(dx > T(0)))
+      throw std::invalid_argument(std::string(what) + ": spacing dx must be > 0");
+    for (int a = 0; a < Dim; ++a)
+      if (!(upper[a] > lower[a]))
+        throw std::invalid_argument(std::string(what) + ": empty region along axis " +
+                                    std::to_string(a));
+  }
+  template <class F>
+  static void for_each_lattice_point(const Vec& lo, const std::array<long, Dim>& n, T dx, F&& f) {
+    std::array<long, Dim> i{};
+    long total = 1;
+    for (int a = 0; a < Dim; ++a)
+      total *= n[a];
+    for (long k = 0; k < total; ++k) {
+      long rest = k;
+      Vec x;
+      for (int a = 0; a < Dim; ++a) {
+        i[a] = rest % n[a];
+        rest /= n[a];
+        x[a] = lo[a] + (T(i[a]) + T(0.5)) * dx;
+      }
+      f(x);
+    }
+  }
+  void push(const Vec& x, const Vec& v, kernels::Phase p, T rho, T dx) {
+    x_.push_back(x);
+    v_.push_back(v);
+    phase_.push_back(p);
+    rho_.push_back(rho);
+    mass_.push_back(rho * T(std::pow(double(dx), Dim)));
+  }
+
+  std::vector<Vec> x_, v_;
+  std::vector<kernels::Phase> phase_;
+  std::vector<T> rho_, mass_;
+};
+
+} // namespace biosph::physics

@@ -1,0 +1,94 @@
+// Instantiates the fluid passes of fluid.hpp for float/double, 2D/3D, with the scalar driver
+// and the SIMD driver of the build's instruction set (as kernels/src/operators.cpp does).
+
+#include "biosph/physics/fluid.hpp"
+
+#include <xsimd/xsimd.hpp>
+
+namespace biosph::physics {
+
+namespace {
+using Arch = xsimd::default_arch;
+
+template <class Eval, kernels::Real T, int Dim, class ViewT>
+void run(const kernels::CellList<T, Dim>& cells, const kernels::CubicSpline<T, Dim>& kernel,
+         const ViewT& view, const Eval& eval, kernels::Backend backend, CellBlock block) {
+  cells.check(view.generation());
+  view.validate();
+  if (block.end > cells.cell_count() || block.begin > block.end)
+    throw std::out_of_range("cell block outside the cell list");
+  const auto x = view.template get_all<fld::Position>();
+  if (backend == kernels::Backend::scalar)
+    kernels::gather_scalar(cells, x, kernel, eval, block);
+  else
+    kernels::gather_simd<Arch>(cells, x, kernel, eval, block, view.size());
+}
+} // namespace
+
+template <kernels::Real T, int Dim>
+void wall_extrapolation(const kernels::CellList<T, Dim>& cells,
+                        const kernels::CubicSpline<T, Dim>& kernel, const WallView<T, Dim>& view,
+                        const FluidParams& fluid, const std::type_identity_t<std::array<T, Dim>>& g,
+                        kernels::Backend backend, CellBlock block) {
+  fluid.validate();
+  const WallSums<T, Dim> eval{view.template get<fld::Pressure>(),
+                              view.template get<fld::Density>(),
+                              view.template get_all<fld::Velocity>(),
+                              view.template get<fld::PhaseTag>(),
+                              view.template get<fld::Pressure>(),
+                              view.template get<fld::Density>(),
+                              view.template get_all<fld::MirrorVelocity>(),
+                              view.template get_all<fld::Acceleration>(),
+                              g,
+                              fluid};
+  run(cells, kernel, view, eval, backend, block);
+}
+
+template <kernels::Real T, int Dim>
+void fluid_momentum(const kernels::CellList<T, Dim>& cells,
+                    const kernels::CubicSpline<T, Dim>& kernel, const MomentumView<T, Dim>& view,
+                    const FluidParams& fluid, kernels::Backend backend, CellBlock block) {
+  fluid.validate();
+  const FluidMomentum<T, Dim> eval{view.template get<fld::Mass>(),
+                                   view.template get<fld::Density>(),
+                                   view.template get<fld::Pressure>(),
+                                   view.template get_all<fld::Velocity>(),
+                                   view.template get_all<fld::MirrorVelocity>(),
+                                   view.template get<fld::PhaseTag>(),
+                                   view.template get_all<fld::Acceleration>(),
+                                   T(2 * fluid.dynamic_viscosity),
+                                   T(0.01) * kernel.h() * kernel.h()};
+  run(cells, kernel, view, eval, backend, block);
+}
+
+// Explicit instantiations: float/double x 2D/3D.
+template void wall_extrapolation(const kernels::CellList<float, 2>&,
+                                 const kernels::CubicSpline<float, 2>&, const WallView<float, 2>&,
+                                 const FluidParams&, const std::array<float, 2>&, kernels::Backend,
+                                 CellBlock);
+template void fluid_momentum(const kernels::CellList<float, 2>&,
+                             const kernels::CubicSpline<float, 2>&, const MomentumView<float, 2>&,
+                             const FluidParams&, kernels::Backend, CellBlock);
+template void wall_extrapolation(const kernels::CellList<float, 3>&,
+                                 const kernels::CubicSpline<float, 3>&, const WallView<float, 3>&,
+                                 const FluidParams&, const std::array<float, 3>&, kernels::Backend,
+                                 CellBlock);
+template void fluid_momentum(const kernels::CellList<float, 3>&,
+                             const kernels::CubicSpline<float, 3>&, const MomentumView<float, 3>&,
+                             const FluidParams&, kernels::Backend, CellBlock);
+template void wall_extrapolation(const kernels::CellList<double, 2>&,
+                                 const kernels::CubicSpline<double, 2>&, const WallView<double, 2>&,
+                                 const FluidParams&, const std::array<double, 2>&, kernels::Backend,
+                                 CellBlock);
+template void fluid_momentum(const kernels::CellList<double, 2>&,
+                             const kernels::CubicSpline<double, 2>&, const MomentumView<double, 2>&,
+                             const FluidParams&, kernels::Backend, CellBlock);
+template void wall_extrapolation(const kernels::CellList<double, 3>&,
+                                 const kernels::CubicSpline<double, 3>&, const WallView<double, 3>&,
+                                 const FluidParams&, const std::array<double, 3>&, kernels::Backend,
+                                 CellBlock);
+template void fluid_momentum(const kernels::CellList<double, 3>&,
+                             const kernels::CubicSpline<double, 3>&, const MomentumView<double, 3>&,
+                             const FluidParams&, kernels::Backend, CellBlock);
+
+} // namespace biosph::physics

@@ -1,0 +1,403 @@
+// Fluid verification (label `verification`): Poiseuille and Couette flows against the series of
+// Morris, Fox & Zhu (1997), a hydrostatic column (Adami, Hu & Adams 2012 set-up, narrowed and
+// periodic in x to stay short), momentum conservation in a periodic box, and the guard.
+// Set-ups and references: ../shared/docs/VERIFICATION.md.
+
+#include "biosph/graph/fluid_model.hpp"
+#include "biosph/physics/geometry.hpp"
+
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <vector>
+
+using namespace biosph;
+using namespace biosph::kernels;
+using Phase = kernels::Phase;
+
+namespace {
+
+constexpr double pi = std::numbers::pi;
+
+// VERIFICATION.md: plates at y = 0 and L, nu = 1e-6, L = 1e-3.
+double poiseuille(double y, double t, double F, double nu, double L) {
+  double u = F / (2 * nu) * y * (L - y);
+  for (int n = 0; n < 200; ++n) {
+    const double k = 2 * n + 1;
+    u -= 4 * F * L * L / (nu * pi * pi * pi * k * k * k) * std::sin(k * pi * y / L) *
+         std::exp(-k * k * pi * pi * nu * t / (L * L));
+  }
+  return u;
+}
+double couette(double y, double t, double V0, double nu, double L) {
+  double u = V0 * y / L;
+  for (int n = 1; n < 400; ++n)
+    u += 2 * V0 / (n * pi) * (n % 2 ? -1.0 : 1.0) * std::sin(n * pi * y / L) *
+         std::exp(-nu * n * n * pi * pi * t / (L * L));
+  return u;
+}
+
+struct Channel {
+  ParticleBuffer<double, 2> buf;
+  CellList<double, 2> cells;
+  graph::FluidModel<double, 2> model;
+  std::unique_ptr<graph::VelocityVerlet<double, 2>> vv;
+  GridSpec<double, 2> grid;
+  double L, dx;
+  int across;
+
+  // across particles between the plates, periodic in x over 8 dx; walls: 3 layers each side.
+  Channel(int across_, double force, double top_speed)
+      : cells(make_grid(across_))
+      , L(1e-3)
+      , dx(1e-3 / across_)
+      , across(across_) {
+    grid = make_grid(across_);
+    model.fluid.rho0 = 1000;
+    model.fluid.dynamic_viscosity = 1e-3; // nu = 1e-6
+    const double u_max = std::max(2.5e-5, top_speed);
+    model.fluid.sound_speed = physics::sound_speed_for(u_max, 0, 0);
+    model.dx = dx;
+    model.g = {force, 0};
+    model.skin = 0.1 * dx;
+    physics::ParticleSet<double, 2> set;
+    const double len = 8 * dx;
+    set.add_box({0, 0}, {len, L}, dx, Phase::fluid, 1000);
+    set.add_walls({0, 0}, {len, L}, dx, 3, {{false, true}, {false, false}}, 1000); // bottom
+    set.add_walls({0, 0}, {len, L}, dx, 3, {{false, false}, {false, true}}, 1000,
+                  {top_speed, 0}); // top
+    set.write(buf);
+    vv =
+        std::make_unique<graph::VelocityVerlet<double, 2>>(buf, cells, model.integrator_settings());
+    model.install(*vv, grid);
+    vv->initialise();
+  }
+  GridSpec<double, 2> make_grid(int n) const {
+    const double d = 1e-3 / n;
+    GridSpec<double, 2> g;
+    g.lower = {0, -4 * d};
+    g.upper = {8 * d, 1e-3 + 4 * d};
+    g.periodic = {true, false};
+    graph::FluidModel<double, 2> m;
+    m.dx = d;
+    m.skin = 0.1 * d;
+    g.cutoff = m.cutoff();
+    return g;
+  }
+  // Mean u_x of the fluid particles in each layer j (y around (j + 1/2) dx).
+  std::vector<double> profile() {
+    std::vector<double> sum(across, 0), count(across, 0);
+    for (std::size_t i = 0; i < buf.size(); ++i) {
+      if (buf.span<field::PhaseTag>()[i] != std::uint8_t(Phase::fluid))
+        continue;
+      const int j = std::clamp(int(buf.span<field::Position>(1)[i] / dx), 0, across - 1);
+      sum[j] += buf.span<field::Velocity>(0)[i];
+      count[j] += 1;
+    }
+    for (int j = 0; j < across; ++j)
+      sum[j] /= std::max(count[j], 1.0);
+    return sum;
+  }
+  template <class Exact>
+  double l2_error(Exact&& exact, double t, double scale) {
+    const auto u = profile();
+    double e = 0;
+    for (int j = 0; j < across; ++j)
+      e += std::pow(u[j] - exact((j + 0.5) * dx, t), 2);
+    return std::sqrt(e / across) / scale;
+  }
+};
+
+} // namespace
+
+namespace {
+// Runs a Poiseuille channel with `across` particles between the plates to each check time and
+// returns the L2 errors (fraction of u_max) and the steady centre-line velocity.
+struct PoiseuilleResult {
+  std::vector<double> errors;
+  double centre;
+};
+PoiseuilleResult run_poiseuille(int across) {
+  Channel c(across, 2e-4, 0);
+  const double nu = 1e-6, F = 2e-4, L = 1e-3, u_max = F * L * L / (8 * nu);
+  // a dt that lands on the check times and stays below Eq. 40's viscous limit
+  const double limit = physics::stable_time_step(c.model.time_step_rule(), 0, 0);
+  const int per = int(std::ceil(0.0225 / limit));
+  const double dt = 0.0225 / per;
+  PoiseuilleResult r;
+  int step = 0;
+  for (double t_check : {0.0225, 0.045, 0.1125, 1.0125}) {
+    while (step < int(std::lround(t_check / dt))) {
+      c.vv->step(dt);
+      ++step;
+    }
+    r.errors.push_back(c.l2_error([&](double y, double t) { return poiseuille(y, t, F, nu, L); },
+                                  c.vv->time(), u_max));
+  }
+  // centre line: interpolate the two middle layers (even `across`) to y = L/2
+  const auto u = c.profile();
+  r.centre = across % 2 ? u[across / 2] : 0.5 * (u[across / 2 - 1] + u[across / 2]);
+  return r;
+}
+} // namespace
+
+TEST_CASE("resolution study: Poiseuille at 10, 20, 40 across (run by hand: --no-skip)" *
+          doctest::skip()) {
+  for (int across : {10, 20, 40}) {
+    const auto r = run_poiseuille(across);
+    MESSAGE(across << " across: L2 % of u_max at t = 0.0225, 0.045, 0.1125, 1.0125: "
+                   << r.errors[0] * 100 << " " << r.errors[1] * 100 << " " << r.errors[2] * 100
+                   << " " << r.errors[3] * 100 << "; centre " << r.centre);
+  }
+}
+
+TEST_CASE("Poiseuille flow between plates matches the series (Morris et al. 1997)") {
+  Channel c(20, 2e-4, 0);
+  const double nu = 1e-6, F = 2e-4, L = 1e-3, u_max = F * L * L / (8 * nu);
+  const double dt = 0.0225 / 32; // below Eq. 40's viscous limit 0.125 h^2 / nu = 7.03e-4 s
+  CHECK(dt <= physics::stable_time_step(c.model.time_step_rule(), 0, 0));
+  auto exact = [&](double y, double t) { return poiseuille(y, t, F, nu, L); };
+  int step = 0;
+  for (double t_check : {0.0225, 0.045, 0.1125, 1.0125}) {
+    while (step < int(std::lround(t_check / dt))) {
+      c.vv->step(dt);
+      ++step;
+    }
+    const double err = c.l2_error(exact, c.vv->time(), u_max);
+    MESSAGE("Poiseuille, 20 across, t = " << c.vv->time() << ": L2 error " << err * 100
+                                          << " % of u_max");
+    CHECK(err < 0.02);
+  }
+  const auto u = c.profile();
+  const double centre = 0.5 * (u[9] + u[10]); // y = 0.475 L and 0.525 L
+  const double exact_centre = 0.5 * (exact(9.5 * c.dx, 1e9) + exact(10.5 * c.dx, 1e9));
+  MESSAGE("centre-line u " << centre << " vs " << exact_centre);
+  CHECK(std::abs(centre / exact_centre - 1) < 0.01);
+}
+
+TEST_CASE("Couette flow under a moving plate matches the series") {
+  const double V0 = 2.5e-5, nu = 1e-6, L = 1e-3;
+  Channel c(20, 0, V0);
+  const double dt = 0.0225 / 32;
+  auto exact = [&](double y, double t) { return couette(y, t, V0, nu, L); };
+  int step = 0;
+  for (double t_check : {0.0225, 0.045, 0.1125, 1.0125}) {
+    while (step < int(std::lround(t_check / dt))) {
+      c.vv->step(dt);
+      ++step;
+    }
+    const double err = c.l2_error(exact, c.vv->time(), V0);
+    MESSAGE("Couette, 20 across, t = " << c.vv->time() << ": L2 error " << err * 100 << " % of V0");
+    CHECK(err < 0.02);
+  }
+}
+
+TEST_CASE("hydrostatic column: p = rho g (H - y), no particle through the wall, energy decays") {
+  // Adami, Hu & Adams (2012): H = 0.9, |g| = 1 ramped in over 1 s, c0 = 10 sqrt(g H),
+  // nu = sqrt(g H) / 100, dx = 0.02, run to t = 2. Narrowed to 0.2 wide and periodic in x to
+  // keep the test short (the side walls of the original add nothing to the pressure check).
+  const double H = 0.9, g = 1.0, dx = 0.02, width = 0.2;
+  graph::FluidModel<double, 2> m;
+  m.fluid.rho0 = 1000;
+  m.fluid.sound_speed = physics::sound_speed_for(0, g, H);
+  m.fluid.dynamic_viscosity = 1000 * std::sqrt(g * H) / 100;
+  m.dx = dx;
+  m.g = {0, -g};
+  m.g_ramp = 1.0;
+  m.skin = 0.1 * dx;
+  GridSpec<double, 2> grid;
+  grid.lower = {0, -4 * dx};
+  grid.upper = {width, 1.5 * H};
+  grid.periodic = {true, false};
+  grid.cutoff = m.cutoff();
+  physics::ParticleSet<double, 2> set;
+  set.add_box({0, 0}, {width, H}, dx, Phase::fluid, 1000);
+  set.add_walls({0, 0}, {width, H}, dx, 3, {{false, true}, {false, false}}, 1000);
+  ParticleBuffer<double, 2> buf;
+  set.write(buf);
+  CellList<double, 2> cells(grid);
+  graph::VelocityVerlet<double, 2> vv(buf, cells, m.integrator_settings());
+  m.install(vv, grid);
+  vv.initialise();
+  auto kinetic = [&] {
+    double e = 0;
+    for (std::size_t i = 0; i < buf.size(); ++i)
+      if (buf.span<field::PhaseTag>()[i] == std::uint8_t(Phase::fluid))
+        e += 0.5 * buf.span<field::Mass>()[i] *
+             (std::pow(buf.span<field::Velocity>(0)[i], 2) +
+              std::pow(buf.span<field::Velocity>(1)[i], 2));
+    return e;
+  };
+  const physics::TimeStepRule rule = m.time_step_rule(1.0);
+  double ke_at_1_5 = 0;
+  while (vv.time() < 2.0) {
+    vv.step(std::min(vv.suggest_dt(rule), 2.0 - vv.time()));
+    if (ke_at_1_5 == 0 && vv.time() >= 1.5)
+      ke_at_1_5 = kinetic();
+    for (std::size_t i = 0; i < buf.size(); ++i) // nothing crosses the wall's surface y = 0
+      if (buf.span<field::PhaseTag>()[i] == std::uint8_t(Phase::fluid))
+        REQUIRE(buf.span<field::Position>(1)[i] > 0.0);
+  }
+  const double ke_end = kinetic();
+  MESSAGE("hydrostatic: " << vv.steps() << " steps, kinetic energy " << ke_at_1_5 << " at t = 1.5, "
+                          << ke_end << " at t = 2");
+  CHECK(ke_end < ke_at_1_5);
+  // At t = 2 the column still breathes in its fundamental acoustic mode (period 4 H / c0 =
+  // 0.38 s; the instantaneous deficit is uniform in x and grows with depth, up to 2 %): the
+  // settled pressure is the average over one period of that mode.
+  const double period = 4 * H / m.fluid.sound_speed;
+  std::vector<double> p_sum(buf.size(), 0), y_sum(buf.size(), 0);
+  double t_sum = 0;
+  while (vv.time() < 2.0 + period) {
+    const double dt = std::min(vv.suggest_dt(rule), 2.0 + period - vv.time());
+    vv.step(dt);
+    for (std::size_t i = 0; i < buf.size(); ++i) {
+      const auto id = buf.span<field::Id>()[i];
+      p_sum[id] += dt * buf.span<field::Pressure>()[i];
+      y_sum[id] += dt * buf.span<field::Position>(1)[i];
+    }
+    t_sum += dt;
+  }
+  const double p_ref = 1000 * g * H;
+  double worst = 0;
+  for (std::size_t i = 0; i < buf.size(); ++i) {
+    if (buf.span<field::PhaseTag>()[i] != std::uint8_t(Phase::fluid))
+      continue;
+    const auto id = buf.span<field::Id>()[i];
+    const double y = y_sum[id] / t_sum, p = p_sum[id] / t_sum;
+    if (y > H - 3 * dx) // the free-surface layer (one support) is not part of the check
+      continue;
+    worst = std::max(worst, std::abs(p - 1000 * g * (H - y)) / p_ref);
+  }
+  MESSAGE("hydrostatic: largest |<p> - rho g (H - <y>)| over [2, "
+          << 2 + period << "] s = " << worst * 100 << " % of rho g H");
+  CHECK(worst < 0.02);
+}
+
+TEST_CASE("periodic box: total momentum is conserved to round-off, mass exactly") {
+  const double dx = 0.01;
+  graph::FluidModel<double, 2> m;
+  m.fluid.rho0 = 1000;
+  m.fluid.sound_speed = 2.0;
+  m.fluid.dynamic_viscosity = 1e-3;
+  m.dx = dx;
+  m.skin = 0.1 * dx;
+  GridSpec<double, 2> grid;
+  grid.upper = {0.2, 0.2};
+  grid.periodic = {true, true};
+  grid.cutoff = m.cutoff();
+  physics::ParticleSet<double, 2> set;
+  set.add_box({0, 0}, {0.2, 0.2}, dx, Phase::fluid, 1000);
+  ParticleBuffer<double, 2> buf;
+  set.write(buf);
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<double> u(-0.1, 0.1);
+  for (std::size_t i = 0; i < buf.size(); ++i)
+    for (int d = 0; d < 2; ++d)
+      buf.span<field::Velocity>(d)[i] = u(rng);
+  CellList<double, 2> cells(grid);
+  graph::VelocityVerlet<double, 2> vv(buf, cells, m.integrator_settings());
+  m.install(vv, grid);
+  vv.initialise();
+  auto momentum = [&](int d) {
+    double p = 0;
+    for (std::size_t i = 0; i < buf.size(); ++i)
+      p += buf.span<field::Mass>()[i] * buf.span<field::Velocity>(d)[i];
+    return p;
+  };
+  auto mass = [&] {
+    double s = 0;
+    for (std::size_t i = 0; i < buf.size(); ++i)
+      s += buf.span<field::Mass>()[i];
+    return s;
+  };
+  double scale = 0; // sum m |v|: the size of the terms the round-off is relative to
+  for (std::size_t i = 0; i < buf.size(); ++i)
+    scale += buf.span<field::Mass>()[i] *
+             std::hypot(buf.span<field::Velocity>(0)[i], buf.span<field::Velocity>(1)[i]);
+  const double p0[2] = {momentum(0), momentum(1)}, m0 = mass();
+  const double dt = 0.25 * vv.suggest_dt(m.time_step_rule());
+  for (int k = 0; k < 200; ++k)
+    vv.step(dt);
+  CHECK(vv.rebuilds() > 1);
+  MESSAGE("momentum drift " << (momentum(0) - p0[0]) / scale << ", "
+                            << (momentum(1) - p0[1]) / scale << " of sum m|v|");
+  CHECK(std::abs(momentum(0) - p0[0]) < 1e-12 * scale);
+  CHECK(std::abs(momentum(1) - p0[1]) < 1e-12 * scale);
+  CHECK(mass() == m0);
+}
+
+TEST_CASE("guard: a non-finite value or a particle outside the walls stops the run by name") {
+  Channel c(10, 2e-4, 0);
+  c.vv->step(1e-4);
+  const std::size_t victim = 7;
+  std::size_t at = 0;
+  for (std::size_t i = 0; i < c.buf.size(); ++i)
+    if (c.buf.span<field::Id>()[i] == victim)
+      at = i;
+  c.buf.span<field::Velocity>(1)[at] = std::nan("");
+  CHECK_THROWS_WITH_AS(c.vv->step(1e-4),
+                       doctest::Contains("particle 7 has a non-finite position or velocity"),
+                       graph::StageError);
+  Channel d(10, 2e-4, 0);
+  d.vv->step(1e-4);
+  d.buf.span<field::Position>(1)[3] = -1.0; // far below the bottom wall
+  const auto id = d.buf.span<field::Id>()[3];
+  const std::string expected = "particle " + std::to_string(id) + " left the domain";
+  CHECK_THROWS_WITH_AS(d.vv->step(1e-4), doctest::Contains(expected.c_str()), graph::StageError);
+}
+
+TEST_CASE("3D Poiseuille between plates (periodic in x and z), coarse: the 3D path end to end") {
+  const int across = 10;
+  const double L = 1e-3, dx = L / across, nu = 1e-6, F = 2e-4, u_max = F * L * L / (8 * nu);
+  graph::FluidModel<double, 3> m;
+  m.fluid.rho0 = 1000;
+  m.fluid.dynamic_viscosity = 1e-3;
+  m.fluid.sound_speed = physics::sound_speed_for(u_max, 0, 0);
+  m.dx = dx;
+  m.g = {F, 0, 0};
+  m.skin = 0.1 * dx;
+  const double len = 6 * dx;
+  GridSpec<double, 3> grid;
+  grid.lower = {0, -4 * dx, 0};
+  grid.upper = {len, L + 4 * dx, len};
+  grid.periodic = {true, false, true};
+  grid.cutoff = m.cutoff();
+  physics::ParticleSet<double, 3> set;
+  set.add_box({0, 0, 0}, {len, L, len}, dx, Phase::fluid, 1000);
+  set.add_walls({0, 0, 0}, {len, L, len}, dx, 3, {{false, true, false}, {false, true, false}},
+                1000);
+  ParticleBuffer<double, 3> buf;
+  set.write(buf);
+  CellList<double, 3> cells(grid);
+  graph::VelocityVerlet<double, 3> vv(buf, cells, m.integrator_settings());
+  m.install(vv, grid);
+  vv.initialise();
+  const double limit = physics::stable_time_step(m.time_step_rule(), 0, 0);
+  const double dt = 0.1125 / std::ceil(0.1125 / limit);
+  double worst = 0;
+  for (double t_check : {0.1125, 1.0125}) {
+    while (vv.time() < t_check - 0.5 * dt)
+      vv.step(dt);
+    std::vector<double> sum(across, 0), count(across, 0);
+    for (std::size_t i = 0; i < buf.size(); ++i) {
+      if (buf.span<field::PhaseTag>()[i] != std::uint8_t(Phase::fluid))
+        continue;
+      const int j = std::clamp(int(buf.span<field::Position>(1)[i] / dx), 0, across - 1);
+      sum[j] += buf.span<field::Velocity>(0)[i];
+      count[j] += 1;
+    }
+    double e = 0;
+    for (int j = 0; j < across; ++j)
+      e += std::pow(sum[j] / count[j] - poiseuille((j + 0.5) * dx, vv.time(), F, nu, L), 2);
+    const double err = std::sqrt(e / across) / u_max;
+    MESSAGE("3D Poiseuille, 10 across, t = " << vv.time() << ": L2 error " << err * 100
+                                             << " % of u_max");
+    worst = std::max(worst, err);
+  }
+  // The 2D channel at the same 10 particles across has 2.2 % at steady state (resolution
+  // study); the 3D kernel's lattice Laplacian is more accurate (+0.1 % against -0.5 %).
+  CHECK(worst < 0.022);
+}
