@@ -26,6 +26,19 @@ void run(const kernels::CellList<T, Dim>& cells, const kernels::CubicSpline<T, D
 } // namespace
 
 template <kernels::Real T, int Dim>
+void fluid_continuity(const kernels::CellList<T, Dim>& cells,
+                      const kernels::CubicSpline<T, Dim>& kernel,
+                      const FluidContinuityView<T, Dim>& view, kernels::Backend backend,
+                      CellBlock block) {
+  FluidContinuityRate<T, Dim> eval;
+  eval.velocity = view.template get_all<fld::Velocity>();
+  eval.mass = view.template get<fld::Mass>();
+  eval.density_rate = view.template get<fld::DensityRate>();
+  eval.phase = view.template get<fld::PhaseTag>();
+  run(cells, kernel, view, eval, backend, block);
+}
+
+template <kernels::Real T, int Dim>
 void wall_extrapolation(const kernels::CellList<T, Dim>& cells,
                         const kernels::CubicSpline<T, Dim>& kernel, const WallView<T, Dim>& view,
                         const FluidParams& fluid, const std::type_identity_t<std::array<T, Dim>>& g,
@@ -49,19 +62,27 @@ void fluid_momentum(const kernels::CellList<T, Dim>& cells,
                     const kernels::CubicSpline<T, Dim>& kernel, const MomentumView<T, Dim>& view,
                     const FluidParams& fluid, kernels::Backend backend, CellBlock block) {
   fluid.validate();
-  const FluidMomentum<T, Dim> eval{view.template get<fld::Mass>(),
-                                   view.template get<fld::Density>(),
-                                   view.template get<fld::Pressure>(),
-                                   view.template get_all<fld::Velocity>(),
-                                   view.template get_all<fld::MirrorVelocity>(),
-                                   view.template get<fld::PhaseTag>(),
-                                   view.template get_all<fld::Acceleration>(),
-                                   T(2 * fluid.dynamic_viscosity),
-                                   T(0.01) * kernel.h() * kernel.h()};
+  const FluidMomentum<T, Dim> eval{
+      view.template get<fld::Mass>(),     view.template get<fld::Density>(),
+      view.template get<fld::Pressure>(), view.template get_all<fld::MirrorVelocity>(),
+      view.template get<fld::PhaseTag>(), view.template get_all<fld::Acceleration>(),
+      T(2 * fluid.dynamic_viscosity),     T(0.01) * kernel.h() * kernel.h()};
   run(cells, kernel, view, eval, backend, block);
 }
 
 // Explicit instantiations: float/double x 2D/3D.
+template void fluid_continuity(const kernels::CellList<float, 2>&,
+                               const kernels::CubicSpline<float, 2>&,
+                               const FluidContinuityView<float, 2>&, kernels::Backend, CellBlock);
+template void fluid_continuity(const kernels::CellList<float, 3>&,
+                               const kernels::CubicSpline<float, 3>&,
+                               const FluidContinuityView<float, 3>&, kernels::Backend, CellBlock);
+template void fluid_continuity(const kernels::CellList<double, 2>&,
+                               const kernels::CubicSpline<double, 2>&,
+                               const FluidContinuityView<double, 2>&, kernels::Backend, CellBlock);
+template void fluid_continuity(const kernels::CellList<double, 3>&,
+                               const kernels::CubicSpline<double, 3>&,
+                               const FluidContinuityView<double, 3>&, kernels::Backend, CellBlock);
 template void wall_extrapolation(const kernels::CellList<float, 2>&,
                                  const kernels::CubicSpline<float, 2>&, const WallView<float, 2>&,
                                  const FluidParams&, const std::array<float, 2>&, kernels::Backend,

@@ -55,8 +55,9 @@ struct FluidModel {
     if (!(dx > T(0)))
       throw std::invalid_argument("fluid model: dx must be > 0");
     const auto w = kernel();
-    vv.add_rate_stage(physics::ContinuityStage<T, Dim>{w});
+    vv.add_rate_stage(physics::FluidContinuityStage<T, Dim>{w});
     vv.add_state_stage(physics::TaitEquationOfState<T, Dim>{fluid});
+    vv.add_state_stage(physics::MirrorFluidVelocity<T, Dim>{});
     vv.add_state_stage(physics::WallExtrapolationStage<T, Dim>{w, fluid, g, g_ramp});
     vv.add_force_stage(physics::FluidMomentumStage<T, Dim>{w, fluid});
     vv.add_force_stage(physics::Guard<T, Dim>{domain, T(0)});

@@ -18,7 +18,9 @@
 
 #include <oneapi/tbb/task_arena.h>
 
+#include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <functional>
@@ -112,7 +114,9 @@ class VelocityVerlet {
       throw std::invalid_argument("VelocityVerlet::step: dt = " + std::to_string(dt));
     const physics::StepInfo info{time_, dt, steps_};
     start_.run(info);
+    const auto t0 = std::chrono::steady_clock::now();
     const double half_move = double(max_speed()) * dt / 2; // both drifts use v^{n+1/2}
+    reduce_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     moved_ += half_move;
     if (needs_rebuild())
       rebuild();
@@ -141,6 +145,32 @@ class VelocityVerlet {
   double time() const { return time_; }
   std::uint64_t steps() const { return steps_; }
   std::uint64_t rebuilds() const { return rebuilds_; }
+  /// Wall time per stage over all four pipelines (a stage that appears twice, like the half
+  /// kick, is summed), plus the re-sorts ("rebuild") and the largest-speed reductions.
+  std::vector<std::pair<std::string, double>> stage_times() const {
+    std::vector<std::pair<std::string, double>> all;
+    auto merge = [&](const Pipeline<T, Dim>& p) {
+      for (const auto& [name, sec] : p.stage_times()) {
+        auto it =
+            std::find_if(all.begin(), all.end(), [&](const auto& e) { return e.first == name; });
+        if (it == all.end())
+          all.emplace_back(name, sec);
+        else
+          it->second += sec;
+      }
+    };
+    for (const auto* p : {&start_, &mid_, &forces_, &kick_})
+      merge(*p);
+    all.emplace_back("rebuild", rebuild_seconds_);
+    all.emplace_back("max_speed", reduce_seconds_);
+    return all;
+  }
+  void reset_times() {
+    for (auto* p : {&start_, &mid_, &forces_, &kick_})
+      p->reset_times();
+    rebuild_seconds_ = reduce_seconds_ = 0;
+  }
+
   const Pipeline<T, Dim>& rate_pipeline() const { return mid_; }
   const Pipeline<T, Dim>& force_pipeline() const { return forces_; }
 
@@ -167,7 +197,10 @@ class VelocityVerlet {
            (settings_.rebuild_every > 0 && steps_since_rebuild_ >= settings_.rebuild_every);
   }
   void rebuild() {
+    const auto t0 = std::chrono::steady_clock::now();
     in_arena([&] { cells_.rebuild(particles_, parallel_chunks()); });
+    rebuild_seconds_ +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     moved_ = 0;
     steps_since_rebuild_ = 0;
     ++rebuilds_;
@@ -182,6 +215,7 @@ class VelocityVerlet {
   bool initialised_ = false;
   double time_ = 0;
   double moved_ = 0; // bound on any particle's displacement since the last sort [m]
+  double rebuild_seconds_ = 0, reduce_seconds_ = 0;
   std::uint64_t steps_ = 0, steps_since_rebuild_ = 0, rebuilds_ = 0;
 };
 

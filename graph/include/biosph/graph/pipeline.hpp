@@ -19,6 +19,7 @@
 #include <oneapi/tbb/task_arena.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstddef>
 #include <functional>
 #include <memory>
@@ -157,6 +158,19 @@ class Pipeline {
     return j < ancestors_.size() && i < ancestors_[j].size() && ancestors_[j][i];
   }
 
+  /// Wall time spent in each stage since construction or reset_times(), in insertion order
+  /// (stages that ran concurrently both count their own time).
+  std::vector<std::pair<std::string, double>> stage_times() const {
+    std::vector<std::pair<std::string, double>> t;
+    for (const auto& n : nodes_)
+      t.emplace_back(n.name, n.seconds);
+    return t;
+  }
+  void reset_times() {
+    for (auto& n : nodes_)
+      n.seconds = 0;
+  }
+
   /// The graph in Graphviz dot: one box per stage with its reads and writes.
   std::string dot() const {
     std::ostringstream out;
@@ -196,6 +210,7 @@ class Pipeline {
     std::string name;
     std::vector<int> reads, writes;
     std::function<void(const physics::StepInfo&)> body;
+    double seconds = 0; // wall time spent in the body, over all runs
   };
 
   static bool intersect(const std::vector<int>& a, const std::vector<int>& b) {
@@ -245,7 +260,10 @@ class Pipeline {
       flow_.push_back(std::make_unique<tbb::flow::continue_node<tbb::flow::continue_msg>>(
           *graph_, [this, i](const tbb::flow::continue_msg&) {
             try {
+              const auto t0 = std::chrono::steady_clock::now();
               nodes_[i].body(info_);
+              nodes_[i].seconds +=
+                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
             } catch (const StageError&) {
               throw;
             } catch (const std::exception& e) {

@@ -161,14 +161,18 @@ struct WallSums {
 };
 
 /// Pressure and Morris viscous acceleration of a fluid particle (walls included as neighbours).
+/// A neighbour's velocity in the viscous term is its MirrorVelocity: v_w for a wall, and v
+/// itself for a fluid particle (MirrorFluidVelocity keeps it so), which spares the pair loop a
+/// phase test.
 template <kernels::Real T, int Dim>
 struct FluidMomentum {
   static constexpr int terms = Dim;
   static constexpr kernels::KernelTerms kernel_terms = kernels::KernelTerms::gradient;
+  // Dim sums of a heavy pair term: skipping batches with no neighbour inside pays (bench_fluid)
+  static constexpr bool skip_empty_batches = true;
   const T* mass;
   const T* density;
   const T* pressure;
-  std::array<const T*, Dim> velocity;
   std::array<const T*, Dim> mirror_velocity;
   const std::uint8_t* phase;
   std::array<T*, Dim> acceleration;
@@ -181,40 +185,63 @@ struct FluidMomentum {
   }
   template <class V>
   struct Side {
-    V m, rho, p_over_rho2, wall;
-    std::array<V, Dim> v, vw;
+    V m, rho, p;
+    std::array<V, Dim> v;
   };
   template <class Ld>
   Side<typename Ld::value_type> load(std::size_t k, const Ld& ld) const {
-    using V = typename Ld::value_type;
-    Side<V> s;
-    s.m = ld(mass, k);
-    s.rho = ld(density, k);
-    s.p_over_rho2 = ld(pressure, k) / (s.rho * s.rho);
-    const V ph = ld(phase, k);
-    s.wall = kernels::select(ph == V(T(kernels::Phase::wall)), V(T(1)), V(T(0)));
-    for (int d = 0; d < Dim; ++d) {
-      s.v[d] = ld(velocity[d], k);
-      s.vw[d] = ld(mirror_velocity[d], k);
-    }
+    Side<typename Ld::value_type> s{ld(mass, k), ld(density, k), ld(pressure, k), {}};
+    for (int d = 0; d < Dim; ++d)
+      s.v[d] = ld(mirror_velocity[d], k);
     return s;
   }
   template <class V>
   std::array<V, terms> operator()(const kernels::Pair<V, Dim>& p, const Side<V>& a,
                                   const Side<V>& b) const {
-    // -m_b (p_a/rho_a^2 + p_b/rho_b^2) F r_ab  +  m_b 2mu v_ab' F r^2 / (rho_a rho_b (r^2+eps))
-    const V pressure_term = V(T(0)) - b.m * (a.p_over_rho2 + b.p_over_rho2) * p.f;
-    const V viscous = b.m * V(two_mu) * p.f * p.r2 / (a.rho * b.rho * (p.r2 + V(eps)));
+    // -m_b (p_a/rho_a^2 + p_b/rho_b^2) F r_ab  +  m_b 2 mu v_ab' F r^2 / (rho_a rho_b (r^2+eps)),
+    // both over the one denominator rho_b^2 (r^2 + eps): a single division per batch.
+    const V r2e = p.r2 + V(eps);
+    const V inv = V(T(1)) / (b.rho * b.rho * r2e);
+    const V pa = a.p / (a.rho * a.rho); // a's own terms: the compiler hoists them out of the loop
+    const V pressure_term = V(T(0)) - b.m * p.f * (pa + b.p * r2e * inv);
+    const V viscous = b.m * V(two_mu) * p.f * p.r2 * b.rho * inv / a.rho;
     std::array<V, terms> c;
-    for (int d = 0; d < Dim; ++d) {
-      const V vb = b.v[d] + b.wall * (b.vw[d] - b.v[d]); // v_w for a wall neighbour
-      c[d] = pressure_term * p.r[d] + viscous * (a.v[d] - vb);
-    }
+    for (int d = 0; d < Dim; ++d)
+      c[d] = pressure_term * p.r[d] + viscous * (a.v[d] - b.v[d]);
     return c;
   }
   void store(std::size_t a, const std::array<T, terms>& s) const {
     for (int d = 0; d < Dim; ++d)
       acceleration[d][a] += s[d];
+  }
+};
+
+/// Continuity (Eq. 12) for the particles whose density evolves by it: a wall's density comes
+/// from the extrapolation (Eq. 28), so walls are skipped; their neighbours still see them.
+template <kernels::Real T, int Dim>
+struct FluidContinuityRate : kernels::ContinuityRate<T, Dim> {
+  const std::uint8_t* phase;
+  bool wants(std::size_t a) const { return phase[a] != std::uint8_t(kernels::Phase::wall); }
+};
+
+/// MirrorVelocity = v for freely moving particles, so the momentum pass reads one velocity
+/// field for every neighbour (walls hold v_w there, from the wall extrapolation).
+template <kernels::Real T, int Dim>
+struct MirrorFluidVelocity {
+  using view_type =
+      kernels::View<T, Dim, In<fld::Velocity>, In<fld::PhaseTag>, Out<fld::MirrorVelocity>>;
+  static constexpr const char* name = "mirror_fluid_velocity";
+  template <class Cells>
+  void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
+    const auto [first, last] = particle_range(cells, block);
+    const std::uint8_t* phase = v.template get<fld::PhaseTag>();
+    for (int d = 0; d < Dim; ++d) {
+      const T* u = v.template get<fld::Velocity>(d);
+      T* w = v.template get<fld::MirrorVelocity>(d);
+      for (std::size_t i = first; i < last; ++i)
+        if (phase[i] != std::uint8_t(kernels::Phase::wall))
+          w[i] = u[i];
+    }
   }
 };
 
@@ -225,9 +252,20 @@ using WallView = kernels::View<T, Dim, In<fld::Position>, In<fld::Velocity>, In<
                                Out<fld::Pressure>, Out<fld::Density>, Out<fld::MirrorVelocity>,
                                In<fld::Acceleration>>;
 template <kernels::Real T, int Dim>
-using MomentumView = kernels::View<T, Dim, In<fld::Position>, In<fld::Velocity>, In<fld::Mass>,
-                                   In<fld::Density>, In<fld::Pressure>, In<fld::MirrorVelocity>,
-                                   In<fld::PhaseTag>, Out<fld::Acceleration>>;
+using MomentumView =
+    kernels::View<T, Dim, In<fld::Position>, In<fld::Mass>, In<fld::Density>, In<fld::Pressure>,
+                  In<fld::MirrorVelocity>, In<fld::PhaseTag>, Out<fld::Acceleration>>;
+
+template <kernels::Real T, int Dim>
+using FluidContinuityView = kernels::View<T, Dim, In<fld::Position>, In<fld::Velocity>,
+                                          In<fld::Mass>, In<fld::PhaseTag>, Out<fld::DensityRate>>;
+
+/// drho/dt (Eq. 12) for the non-wall particles of `block`.
+template <kernels::Real T, int Dim>
+void fluid_continuity(const kernels::CellList<T, Dim>& cells,
+                      const kernels::CubicSpline<T, Dim>& kernel,
+                      const FluidContinuityView<T, Dim>& view, kernels::Backend backend,
+                      CellBlock block);
 
 /// Wall pressure, density and mirrored velocity (Eqs. 25-28) for the walls of `block`.
 template <kernels::Real T, int Dim>
@@ -240,6 +278,18 @@ template <kernels::Real T, int Dim>
 void fluid_momentum(const kernels::CellList<T, Dim>& cells,
                     const kernels::CubicSpline<T, Dim>& kernel, const MomentumView<T, Dim>& view,
                     const FluidParams& fluid, kernels::Backend backend, CellBlock block);
+
+template <kernels::Real T, int Dim>
+struct FluidContinuityStage {
+  using view_type = FluidContinuityView<T, Dim>;
+  static constexpr const char* name = "continuity";
+  kernels::CubicSpline<T, Dim> kernel;
+  kernels::Backend backend = kernels::Backend::simd;
+  template <class Cells>
+  void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
+    fluid_continuity(cells, kernel, v, backend, block);
+  }
+};
 
 template <kernels::Real T, int Dim>
 struct WallExtrapolationStage {
