@@ -39,6 +39,40 @@ void fluid_continuity(const kernels::CellList<T, Dim>& cells,
 }
 
 template <kernels::Real T, int Dim>
+void fluid_velocity_gradient(const kernels::CellList<T, Dim>& cells,
+                             const kernels::CubicSpline<T, Dim>& kernel,
+                             const FluidGradientView<T, Dim>& view, kernels::Backend backend,
+                             CellBlock block) {
+  FluidVelocityGradient<T, Dim> eval;
+  eval.velocity = view.template get_all<fld::MirrorVelocity>(); // v for fluid, v_w for walls
+  eval.mass = view.template get<fld::Mass>();
+  eval.density = view.template get<fld::Density>();
+  eval.gradient = view.template get_all<fld::VelocityGradient>();
+  eval.phase = view.template get<fld::PhaseTag>();
+  run(cells, kernel, view, eval, backend, block);
+}
+
+template <kernels::Real T, int Dim>
+void fluid_momentum_stress(const kernels::CellList<T, Dim>& cells,
+                           const kernels::CubicSpline<T, Dim>& kernel,
+                           const StressMomentumView<T, Dim>& view, const FluidParams& fluid,
+                           kernels::Backend backend, CellBlock block) {
+  fluid.validate();
+  FluidMomentumStress<T, Dim> eval;
+  eval.mass = view.template get<fld::Mass>();
+  eval.density = view.template get<fld::Density>();
+  eval.pressure = view.template get<fld::Pressure>();
+  eval.mirror_velocity = view.template get_all<fld::MirrorVelocity>();
+  for (int c = 0; c < FluidMomentumStress<T, Dim>::in_plane; ++c)
+    eval.stress[c] = view.template get<fld::Stress>(c);
+  eval.phase = view.template get<fld::PhaseTag>();
+  eval.acceleration = view.template get_all<fld::Acceleration>();
+  eval.two_mu = T(2 * fluid.dynamic_viscosity);
+  eval.eps = T(0.01) * kernel.h() * kernel.h();
+  run(cells, kernel, view, eval, backend, block);
+}
+
+template <kernels::Real T, int Dim>
 void wall_extrapolation(const kernels::CellList<T, Dim>& cells,
                         const kernels::CubicSpline<T, Dim>& kernel, const WallView<T, Dim>& view,
                         const FluidParams& fluid, const std::type_identity_t<std::array<T, Dim>>& g,
@@ -71,6 +105,38 @@ void fluid_momentum(const kernels::CellList<T, Dim>& cells,
 }
 
 // Explicit instantiations: float/double x 2D/3D.
+template void fluid_velocity_gradient(const kernels::CellList<float, 2>&,
+                                      const kernels::CubicSpline<float, 2>&,
+                                      const FluidGradientView<float, 2>&, kernels::Backend,
+                                      CellBlock);
+template void fluid_momentum_stress(const kernels::CellList<float, 2>&,
+                                    const kernels::CubicSpline<float, 2>&,
+                                    const StressMomentumView<float, 2>&, const FluidParams&,
+                                    kernels::Backend, CellBlock);
+template void fluid_velocity_gradient(const kernels::CellList<float, 3>&,
+                                      const kernels::CubicSpline<float, 3>&,
+                                      const FluidGradientView<float, 3>&, kernels::Backend,
+                                      CellBlock);
+template void fluid_momentum_stress(const kernels::CellList<float, 3>&,
+                                    const kernels::CubicSpline<float, 3>&,
+                                    const StressMomentumView<float, 3>&, const FluidParams&,
+                                    kernels::Backend, CellBlock);
+template void fluid_velocity_gradient(const kernels::CellList<double, 2>&,
+                                      const kernels::CubicSpline<double, 2>&,
+                                      const FluidGradientView<double, 2>&, kernels::Backend,
+                                      CellBlock);
+template void fluid_momentum_stress(const kernels::CellList<double, 2>&,
+                                    const kernels::CubicSpline<double, 2>&,
+                                    const StressMomentumView<double, 2>&, const FluidParams&,
+                                    kernels::Backend, CellBlock);
+template void fluid_velocity_gradient(const kernels::CellList<double, 3>&,
+                                      const kernels::CubicSpline<double, 3>&,
+                                      const FluidGradientView<double, 3>&, kernels::Backend,
+                                      CellBlock);
+template void fluid_momentum_stress(const kernels::CellList<double, 3>&,
+                                    const kernels::CubicSpline<double, 3>&,
+                                    const StressMomentumView<double, 3>&, const FluidParams&,
+                                    kernels::Backend, CellBlock);
 template void fluid_continuity(const kernels::CellList<float, 2>&,
                                const kernels::CubicSpline<float, 2>&,
                                const FluidContinuityView<float, 2>&, kernels::Backend, CellBlock);

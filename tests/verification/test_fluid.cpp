@@ -49,7 +49,8 @@ struct Channel {
   int across;
 
   // across particles between the plates, periodic in x over 8 dx; walls: 3 layers each side.
-  Channel(int across_, double force, double top_speed)
+  Channel(int across_, double force, double top_speed,
+          physics::ViscousForm form = physics::ViscousForm::morris)
       : cells(make_grid(across_))
       , L(1e-3)
       , dx(1e-3 / across_)
@@ -57,6 +58,7 @@ struct Channel {
     grid = make_grid(across_);
     model.fluid.rho0 = 1000;
     model.fluid.dynamic_viscosity = 1e-3; // nu = 1e-6
+    model.fluid.viscous_form = form;
     const double u_max = std::max(2.5e-5, top_speed);
     model.fluid.sound_speed = physics::sound_speed_for(u_max, 0, 0);
     model.dx = dx;
@@ -119,8 +121,8 @@ struct PoiseuilleResult {
   std::vector<double> errors;
   double centre;
 };
-PoiseuilleResult run_poiseuille(int across) {
-  Channel c(across, 2e-4, 0);
+PoiseuilleResult run_poiseuille(int across, physics::ViscousForm form) {
+  Channel c(across, 2e-4, 0, form);
   const double nu = 1e-6, F = 2e-4, L = 1e-3, u_max = F * L * L / (8 * nu);
   // a dt that lands on the check times and stays below Eq. 40's viscous limit
   const double limit = physics::stable_time_step(c.model.time_step_rule(), 0, 0);
@@ -145,12 +147,14 @@ PoiseuilleResult run_poiseuille(int across) {
 
 TEST_CASE("resolution study: Poiseuille at 10, 20, 40 across (run by hand: --no-skip)" *
           doctest::skip()) {
-  for (int across : {10, 20, 40}) {
-    const auto r = run_poiseuille(across);
-    MESSAGE(across << " across: L2 % of u_max at t = 0.0225, 0.045, 0.1125, 1.0125: "
-                   << r.errors[0] * 100 << " " << r.errors[1] * 100 << " " << r.errors[2] * 100
-                   << " " << r.errors[3] * 100 << "; centre " << r.centre);
-  }
+  for (auto form : {physics::ViscousForm::morris, physics::ViscousForm::stress})
+    for (int across : {10, 20, 40}) {
+      const auto r = run_poiseuille(across, form);
+      MESSAGE((form == physics::ViscousForm::morris ? "Morris " : "stress ")
+              << across << " across: L2 % of u_max at t = 0.0225, 0.045, 0.1125, 1.0125: "
+              << r.errors[0] * 100 << " " << r.errors[1] * 100 << " " << r.errors[2] * 100 << " "
+              << r.errors[3] * 100 << "; centre " << r.centre);
+    }
 }
 
 TEST_CASE("Poiseuille flow between plates matches the series (Morris et al. 1997)") {
@@ -175,6 +179,29 @@ TEST_CASE("Poiseuille flow between plates matches the series (Morris et al. 1997
   const double exact_centre = 0.5 * (exact(9.5 * c.dx, 1e9) + exact(10.5 * c.dx, 1e9));
   MESSAGE("centre-line u " << centre << " vs " << exact_centre);
   CHECK(std::abs(centre / exact_centre - 1) < 0.01);
+}
+
+TEST_CASE("the stress form of the viscosity (Eqs. 19, 20) passes the same channel checks") {
+  const auto r = run_poiseuille(20, physics::ViscousForm::stress);
+  for (double e : r.errors)
+    CHECK(e < 0.02);
+  MESSAGE("stress form, Poiseuille 20 across: L2 % "
+          << r.errors[0] * 100 << " " << r.errors[1] * 100 << " " << r.errors[2] * 100 << " "
+          << r.errors[3] * 100 << "; centre " << r.centre);
+  const double V0 = 2.5e-5, nu = 1e-6, L = 1e-3;
+  Channel c(20, 0, V0, physics::ViscousForm::stress);
+  const double dt = 0.0225 / 32;
+  int step = 0;
+  for (double t_check : {0.0225, 0.045, 0.1125, 1.0125}) {
+    while (step < int(std::lround(t_check / dt))) {
+      c.vv->step(dt);
+      ++step;
+    }
+    const double err =
+        c.l2_error([&](double y, double t) { return couette(y, t, V0, nu, L); }, c.vv->time(), V0);
+    MESSAGE("stress form, Couette 20 across, t = " << c.vv->time() << ": L2 " << err * 100 << " %");
+    CHECK(err < 0.02);
+  }
 }
 
 TEST_CASE("Couette flow under a moving plate matches the series") {

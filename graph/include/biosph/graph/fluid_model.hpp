@@ -5,7 +5,8 @@
 //   state (n+1):    Tait equation of state (Eq. 23), then wall p, rho, v_w (Eqs. 25-28)
 //   forces (n+1):   body force (gravity, driving force, optional ramp), then pressure +
 //                   Morris viscous momentum (sec. 5/6), then the guard
-// The viscous term is the Morris, Fox & Zhu (1997) form for fluid-fluid and fluid-wall pairs.
+// Viscosity: the Morris, Fox & Zhu (1997) term for all pairs (default), or the stress form of
+// Eqs. 19-20 with Morris at walls (physics::ViscousForm::stress), one more pair pass.
 
 #include "biosph/graph/integrator.hpp"
 #include "biosph/physics/fluid.hpp"
@@ -59,7 +60,13 @@ struct FluidModel {
     vv.add_state_stage(physics::TaitEquationOfState<T, Dim>{fluid});
     vv.add_state_stage(physics::MirrorFluidVelocity<T, Dim>{});
     vv.add_state_stage(physics::WallExtrapolationStage<T, Dim>{w, fluid, g, g_ramp});
-    vv.add_force_stage(physics::FluidMomentumStage<T, Dim>{w, fluid});
+    if (fluid.viscous_form == physics::ViscousForm::stress) {
+      vv.add_state_stage(physics::FluidVelocityGradientStage<T, Dim>{w}); // needs v_w of walls
+      vv.add_state_stage(physics::NewtonianStress<T, Dim>{fluid});
+      vv.add_force_stage(physics::FluidMomentumStressStage<T, Dim>{w, fluid});
+    } else {
+      vv.add_force_stage(physics::FluidMomentumStage<T, Dim>{w, fluid});
+    }
     vv.add_force_stage(physics::Guard<T, Dim>{domain, T(0)});
   }
 };

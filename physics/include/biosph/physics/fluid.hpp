@@ -36,12 +36,19 @@ namespace fld = kernels::field;
 using kernels::In;
 using kernels::Out;
 
+/// How the viscous force is computed (MODEL.md sec. 6). `morris`: the Morris, Fox & Zhu (1997)
+/// term for every pair, one pair pass. `stress`: S = 2 mu (D - tr(D)/3 I) from the velocity
+/// gradient (Eqs. 19, 20) in the stress form of the momentum equation for fluid pairs, Morris
+/// for fluid-wall pairs (walls carry no stress, sec. 7); one more pair pass per step.
+enum class ViscousForm { morris, stress };
+
 /// Fluid material and numerics (SI units).
 struct FluidParams {
   double rho0 = 1000;           ///< reference density [kg/m^3]
   double sound_speed = 0;       ///< artificial sound speed c0 [m/s] (see sound_speed_for)
   double gamma = 7;             ///< Tait exponent (Eq. 23)
   double dynamic_viscosity = 0; ///< mu [Pa s]
+  ViscousForm viscous_form = ViscousForm::morris;
 
   double b() const { return sound_speed * sound_speed * rho0 / gamma; }
   double kinematic_viscosity() const { return dynamic_viscosity / rho0; }
@@ -216,6 +223,131 @@ struct FluidMomentum {
   }
 };
 
+namespace detail {
+/// Index of component (i, j) of a symmetric tensor in field::Stress storage (3D: xx yy zz xy
+/// yz zx; 2D: xx yy xy zz).
+constexpr int sym(int i, int j, int dim) {
+  if (i == j)
+    return i;
+  if (dim == 2)
+    return 2;
+  return i + j == 1 ? 3 : (i + j == 3 ? 4 : 5);
+}
+} // namespace detail
+
+/// Momentum with the viscous stress form (ViscousForm::stress):
+///   dv_a/dt += sum_b m_b [ -(p_a/rho_a^2 + p_b/rho_b^2) grad W + (S_a/rho_a^2 + S_b/rho_b^2) .
+///   grad W ]
+/// for fluid neighbours, and the pressure plus the Morris term with v_w for wall neighbours.
+template <kernels::Real T, int Dim>
+struct FluidMomentumStress {
+  static constexpr int terms = Dim;
+  static constexpr int in_plane = Dim == 3 ? 6 : 3; // S_zz does not enter the 2D momentum
+  static constexpr kernels::KernelTerms kernel_terms = kernels::KernelTerms::gradient;
+  static constexpr bool skip_empty_batches = true;
+  const T* mass;
+  const T* density;
+  const T* pressure;
+  std::array<const T*, Dim> mirror_velocity;
+  std::array<const T*, in_plane> stress;
+  const std::uint8_t* phase;
+  std::array<T*, Dim> acceleration;
+  T two_mu;
+  T eps;
+
+  bool wants(std::size_t a) const {
+    return phase[a] == std::uint8_t(kernels::Phase::fluid) ||
+           phase[a] == std::uint8_t(kernels::Phase::detached);
+  }
+  template <class V>
+  struct Side {
+    V m, rho, p, wall;
+    std::array<V, Dim> v;
+    std::array<V, in_plane> s;
+  };
+  template <class Ld>
+  Side<typename Ld::value_type> load(std::size_t k, const Ld& ld) const {
+    using V = typename Ld::value_type;
+    Side<V> s;
+    s.m = ld(mass, k);
+    s.rho = ld(density, k);
+    s.p = ld(pressure, k);
+    s.wall = kernels::select(ld(phase, k) == V(T(kernels::Phase::wall)), V(T(1)), V(T(0)));
+    for (int d = 0; d < Dim; ++d)
+      s.v[d] = ld(mirror_velocity[d], k);
+    for (int c = 0; c < in_plane; ++c)
+      s.s[c] = ld(stress[c], k);
+    return s;
+  }
+  template <class V>
+  std::array<V, terms> operator()(const kernels::Pair<V, Dim>& p, const Side<V>& a,
+                                  const Side<V>& b) const {
+    const V r2e = p.r2 + V(eps);
+    const V inv = V(T(1)) / (b.rho * b.rho * r2e);
+    const V inv_b2 = r2e * inv; // 1 / rho_b^2
+    const V inv_a2 = V(T(1)) / (a.rho * a.rho);
+    const V pressure_term = V(T(0)) - b.m * p.f * (a.p * inv_a2 + b.p * inv_b2);
+    const V fluid_b = V(T(1)) - b.wall;
+    const V wall_viscous = b.wall * b.m * V(two_mu) * p.f * p.r2 * b.rho * inv / a.rho;
+    const V stress_scale = fluid_b * b.m * p.f;
+    std::array<V, terms> c;
+    for (int i = 0; i < Dim; ++i) {
+      V t = V(T(0));
+      for (int j = 0; j < Dim; ++j) {
+        const int k = detail::sym(i, j, Dim);
+        t = t + (a.s[k] * inv_a2 + b.s[k] * inv_b2) * p.r[j];
+      }
+      c[i] = pressure_term * p.r[i] + stress_scale * t + wall_viscous * (a.v[i] - b.v[i]);
+    }
+    return c;
+  }
+  void store(std::size_t a, const std::array<T, terms>& s) const {
+    for (int d = 0; d < Dim; ++d)
+      acceleration[d][a] += s[d];
+  }
+};
+
+/// Velocity gradient (Eq. 7) of the fluid particles for the stress form, seeing wall neighbours
+/// at their mirrored velocity v_w (through MirrorVelocity), so the shear at a wall is resolved.
+template <kernels::Real T, int Dim>
+struct FluidVelocityGradient : kernels::VelocityGradientSum<T, Dim> {
+  const std::uint8_t* phase;
+  bool wants(std::size_t a) const {
+    return phase[a] == std::uint8_t(kernels::Phase::fluid) ||
+           phase[a] == std::uint8_t(kernels::Phase::detached);
+  }
+};
+
+/// S = 2 mu (D - tr(D)/3 I), D = (L + L^T)/2 (Eqs. 19, 20) for fluid particles; 2D keeps S_zz.
+template <kernels::Real T, int Dim>
+struct NewtonianStress {
+  using view_type =
+      kernels::View<T, Dim, In<fld::VelocityGradient>, In<fld::PhaseTag>, Out<fld::Stress>>;
+  static constexpr const char* name = "newtonian_stress";
+  FluidParams fluid;
+  template <class Cells>
+  void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
+    const auto [first, last] = particle_range(cells, block);
+    const std::uint8_t* phase = v.template get<fld::PhaseTag>();
+    const T two_mu = T(2 * fluid.dynamic_viscosity);
+    for (std::size_t a = first; a < last; ++a) {
+      if (phase[a] == std::uint8_t(kernels::Phase::wall))
+        continue;
+      auto L = [&](int i, int j) { return v.template get<fld::VelocityGradient>(i * Dim + j)[a]; };
+      T trace = 0;
+      for (int i = 0; i < Dim; ++i)
+        trace += L(i, i);
+      for (int i = 0; i < Dim; ++i)
+        for (int j = i; j < Dim; ++j) {
+          const T d = T(0.5) * (L(i, j) + L(j, i)) - (i == j ? trace / T(3) : T(0));
+          v.template get<fld::Stress>(detail::sym(i, j, Dim))[a] = two_mu * d;
+        }
+      if constexpr (Dim == 2)
+        v.template get<fld::Stress>(3)[a] = two_mu * (-trace / T(3)); // S_zz, plane strain
+    }
+  }
+};
+
 /// Continuity (Eq. 12) for the particles whose density evolves by it: a wall's density comes
 /// from the extrapolation (Eq. 28), so walls are skipped; their neighbours still see them.
 template <kernels::Real T, int Dim>
@@ -260,6 +392,29 @@ template <kernels::Real T, int Dim>
 using FluidContinuityView = kernels::View<T, Dim, In<fld::Position>, In<fld::Velocity>,
                                           In<fld::Mass>, In<fld::PhaseTag>, Out<fld::DensityRate>>;
 
+template <kernels::Real T, int Dim>
+using FluidGradientView =
+    kernels::View<T, Dim, In<fld::Position>, In<fld::Mass>, In<fld::Density>,
+                  In<fld::MirrorVelocity>, In<fld::PhaseTag>, Out<fld::VelocityGradient>>;
+template <kernels::Real T, int Dim>
+using StressMomentumView =
+    kernels::View<T, Dim, In<fld::Position>, In<fld::Mass>, In<fld::Density>, In<fld::Pressure>,
+                  In<fld::MirrorVelocity>, In<fld::Stress>, In<fld::PhaseTag>,
+                  Out<fld::Acceleration>>;
+
+/// L_a (Eq. 7) of the fluid particles of `block`, walls seen at v_w.
+template <kernels::Real T, int Dim>
+void fluid_velocity_gradient(const kernels::CellList<T, Dim>& cells,
+                             const kernels::CubicSpline<T, Dim>& kernel,
+                             const FluidGradientView<T, Dim>& view, kernels::Backend backend,
+                             CellBlock block);
+/// Adds the pressure, viscous-stress and wall Morris accelerations to the fluid of `block`.
+template <kernels::Real T, int Dim>
+void fluid_momentum_stress(const kernels::CellList<T, Dim>& cells,
+                           const kernels::CubicSpline<T, Dim>& kernel,
+                           const StressMomentumView<T, Dim>& view, const FluidParams& fluid,
+                           kernels::Backend backend, CellBlock block);
+
 /// drho/dt (Eq. 12) for the non-wall particles of `block`.
 template <kernels::Real T, int Dim>
 void fluid_continuity(const kernels::CellList<T, Dim>& cells,
@@ -278,6 +433,31 @@ template <kernels::Real T, int Dim>
 void fluid_momentum(const kernels::CellList<T, Dim>& cells,
                     const kernels::CubicSpline<T, Dim>& kernel, const MomentumView<T, Dim>& view,
                     const FluidParams& fluid, kernels::Backend backend, CellBlock block);
+
+template <kernels::Real T, int Dim>
+struct FluidVelocityGradientStage {
+  using view_type = FluidGradientView<T, Dim>;
+  static constexpr const char* name = "fluid_velocity_gradient";
+  kernels::CubicSpline<T, Dim> kernel;
+  kernels::Backend backend = kernels::Backend::simd;
+  template <class Cells>
+  void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
+    fluid_velocity_gradient(cells, kernel, v, backend, block);
+  }
+};
+
+template <kernels::Real T, int Dim>
+struct FluidMomentumStressStage {
+  using view_type = StressMomentumView<T, Dim>;
+  static constexpr const char* name = "fluid_momentum";
+  kernels::CubicSpline<T, Dim> kernel;
+  FluidParams fluid;
+  kernels::Backend backend = kernels::Backend::simd;
+  template <class Cells>
+  void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
+    fluid_momentum_stress(cells, kernel, v, fluid, backend, block);
+  }
+};
 
 template <kernels::Real T, int Dim>
 struct FluidContinuityStage {
