@@ -11,6 +11,7 @@
 #include <cmath>
 #include <numbers>
 #include <random>
+#include <sstream>
 #include <vector>
 
 using namespace biosph;
@@ -221,11 +222,20 @@ TEST_CASE("Couette flow under a moving plate matches the series") {
   }
 }
 
-TEST_CASE("hydrostatic column: p = rho g (H - y), no particle through the wall, energy decays") {
-  // Adami, Hu & Adams (2012): H = 0.9, |g| = 1 ramped in over 1 s, c0 = 10 sqrt(g H),
-  // nu = sqrt(g H) / 100, dx = 0.02, run to t = 2. Narrowed to 0.2 wide and periodic in x to
-  // keep the test short (the side walls of the original add nothing to the pressure check).
-  const double H = 0.9, g = 1.0, dx = 0.02, width = 0.2;
+namespace {
+struct HydrostaticResult {
+  double worst;         // largest |<p> - rho g (H - <y>)| / (rho g H) below the surface layer
+  double ke_1_5, ke_2;  // kinetic energy at t = 1.5 and t = 2
+  bool crossed = false; // a fluid particle below the bottom wall's surface y = 0
+  std::uint64_t steps = 0;
+  std::size_t particles = 0;
+};
+
+// Adami, Hu & Adams (2012), VERIFICATION.md: H = 0.9, |g| = 1 ramped in over 1 s,
+// c0 = 10 sqrt(g H), nu = sqrt(g H) / 100, run to t = 2. `closed`: the original 2 x 1 tank
+// with side walls; otherwise a column `width` wide, periodic in x.
+HydrostaticResult run_hydrostatic(double dx, bool closed, double width) {
+  const double H = 0.9, g = 1.0;
   graph::FluidModel<double, 2> m;
   m.fluid.rho0 = 1000;
   m.fluid.sound_speed = physics::sound_speed_for(0, g, H);
@@ -235,19 +245,22 @@ TEST_CASE("hydrostatic column: p = rho g (H - y), no particle through the wall, 
   m.g_ramp = 1.0;
   m.skin = 0.1 * dx;
   GridSpec<double, 2> grid;
-  grid.lower = {0, -4 * dx};
-  grid.upper = {width, 1.5 * H};
-  grid.periodic = {true, false};
+  grid.lower = {closed ? -4 * dx : 0.0, -4 * dx};
+  grid.upper = {closed ? width + 4 * dx : width, 1.5 * H};
+  grid.periodic = {!closed, false};
   grid.cutoff = m.cutoff();
   physics::ParticleSet<double, 2> set;
   set.add_box({0, 0}, {width, H}, dx, Phase::fluid, 1000);
-  set.add_walls({0, 0}, {width, H}, dx, 3, {{false, true}, {false, false}}, 1000);
+  set.add_walls({0, 0}, {width, closed ? 1.2 * H : H}, dx, 3, {{closed, true}, {closed, false}},
+                1000);
   ParticleBuffer<double, 2> buf;
   set.write(buf);
   CellList<double, 2> cells(grid);
   graph::VelocityVerlet<double, 2> vv(buf, cells, m.integrator_settings());
   m.install(vv, grid);
   vv.initialise();
+  HydrostaticResult r;
+  r.particles = buf.size();
   auto kinetic = [&] {
     double e = 0;
     for (std::size_t i = 0; i < buf.size(); ++i)
@@ -257,38 +270,42 @@ TEST_CASE("hydrostatic column: p = rho g (H - y), no particle through the wall, 
               std::pow(buf.span<field::Velocity>(1)[i], 2));
     return e;
   };
+  auto check_crossing = [&] {
+    for (std::size_t i = 0; i < buf.size(); ++i)
+      if (buf.span<field::PhaseTag>()[i] == std::uint8_t(Phase::fluid) &&
+          buf.span<field::Position>(1)[i] <= 0.0)
+        r.crossed = true;
+  };
   const physics::TimeStepRule rule = m.time_step_rule(1.0);
-  double ke_at_1_5 = 0;
+  r.ke_1_5 = 0;
   while (vv.time() < 2.0) {
     vv.step(std::min(vv.suggest_dt(rule), 2.0 - vv.time()));
-    if (ke_at_1_5 == 0 && vv.time() >= 1.5)
-      ke_at_1_5 = kinetic();
-    for (std::size_t i = 0; i < buf.size(); ++i) // nothing crosses the wall's surface y = 0
-      if (buf.span<field::PhaseTag>()[i] == std::uint8_t(Phase::fluid))
-        REQUIRE(buf.span<field::Position>(1)[i] > 0.0);
+    if (r.ke_1_5 == 0 && vv.time() >= 1.5)
+      r.ke_1_5 = kinetic();
+    check_crossing();
   }
-  const double ke_end = kinetic();
-  MESSAGE("hydrostatic: " << vv.steps() << " steps, kinetic energy " << ke_at_1_5 << " at t = 1.5, "
-                          << ke_end << " at t = 2");
-  CHECK(ke_end < ke_at_1_5);
+  r.ke_2 = kinetic();
   // At t = 2 the column still breathes in its fundamental acoustic mode (period 4 H / c0 =
   // 0.38 s; the instantaneous deficit is uniform in x and grows with depth, up to 2 %): the
   // settled pressure is the average over one period of that mode.
   const double period = 4 * H / m.fluid.sound_speed;
-  std::vector<double> p_sum(buf.size(), 0), y_sum(buf.size(), 0);
+  std::vector<double> p_sum(buf.size(), 0), y_sum(buf.size(), 0), x_sum(buf.size(), 0);
   double t_sum = 0;
   while (vv.time() < 2.0 + period) {
     const double dt = std::min(vv.suggest_dt(rule), 2.0 + period - vv.time());
     vv.step(dt);
+    check_crossing();
     for (std::size_t i = 0; i < buf.size(); ++i) {
       const auto id = buf.span<field::Id>()[i];
       p_sum[id] += dt * buf.span<field::Pressure>()[i];
       y_sum[id] += dt * buf.span<field::Position>(1)[i];
+      x_sum[id] += dt * buf.span<field::Position>(0)[i];
     }
     t_sum += dt;
   }
+  r.steps = vv.steps();
   const double p_ref = 1000 * g * H;
-  double worst = 0;
+  r.worst = 0;
   for (std::size_t i = 0; i < buf.size(); ++i) {
     if (buf.span<field::PhaseTag>()[i] != std::uint8_t(Phase::fluid))
       continue;
@@ -296,11 +313,62 @@ TEST_CASE("hydrostatic column: p = rho g (H - y), no particle through the wall, 
     const double y = y_sum[id] / t_sum, p = p_sum[id] / t_sum;
     if (y > H - 3 * dx) // the free-surface layer (one support) is not part of the check
       continue;
-    worst = std::max(worst, std::abs(p - 1000 * g * (H - y)) / p_ref);
+    r.worst = std::max(r.worst, std::abs(p - 1000 * g * (H - y)) / p_ref);
   }
-  MESSAGE("hydrostatic: largest |<p> - rho g (H - <y>)| over [2, "
-          << 2 + period << "] s = " << worst * 100 << " % of rho g H");
-  CHECK(worst < 0.02);
+  return r;
+}
+} // namespace
+
+TEST_CASE("hydrostatic column (Adami et al. 2012 set-up, 0.2 wide, periodic in x, dx = 0.02): "
+          "p = rho g (H - y), no particle through the wall, kinetic energy decays") {
+  const auto r = run_hydrostatic(0.02, false, 0.2);
+  MESSAGE("hydrostatic column: " << r.particles << " particles, " << r.steps
+                                 << " steps; kinetic energy " << r.ke_1_5 << " at t = 1.5, "
+                                 << r.ke_2 << " at t = 2; largest |<p> - rho g (H - <y>)| = "
+                                 << r.worst * 100 << " % of rho g H");
+  CHECK_FALSE(r.crossed);
+  CHECK(r.ke_2 < r.ke_1_5);
+  CHECK(r.worst < 0.02);
+}
+
+// KNOWN TO FAIL (fluid issue, open): with side walls the column does not settle. At t = 2 the
+// kinetic energy is growing again (0.0066 J at t = 1.5, 0.025 J at t = 2 for the 2 x 1 tank)
+// and the pressure is 11 % of rho g H off; ten times the viscosity keeps it at 1.8 %. The
+// periodic column above, with the same bottom wall, settles to 0.87 %. Skipped until fixed; run
+// with --no-skip to see it.
+TEST_CASE("KNOWN FAILING: closed hydrostatic tank with side walls (Adami et al. 2012, 2 x 1)" *
+          doctest::skip()) {
+  const auto r = run_hydrostatic(0.02, true, 2.0);
+  MESSAGE("closed tank: kinetic energy " << r.ke_1_5 << " at t = 1.5, " << r.ke_2
+                                         << " at t = 2; largest error " << r.worst * 100 << " %");
+  CHECK_FALSE(r.crossed);
+  CHECK(r.ke_2 < r.ke_1_5);
+  CHECK(r.worst < 0.02);
+}
+
+TEST_CASE("resolution study: hydrostatic column and Couette (run by hand: --no-skip)" *
+          doctest::skip()) {
+  for (double dx : {0.04, 0.02, 0.01}) {
+    const auto r = run_hydrostatic(dx, false, 0.2);
+    MESSAGE("hydrostatic column dx = " << dx << ": worst " << r.worst * 100 << " % of rho g H, "
+                                       << r.steps << " steps, crossed " << r.crossed);
+  }
+  const double V0 = 2.5e-5, nu = 1e-6, L = 1e-3;
+  for (int across : {10, 20, 40}) {
+    Channel c(across, 0, V0);
+    const double limit = physics::stable_time_step(c.model.time_step_rule(), 0, 0);
+    const double dt = 0.0225 / std::ceil(0.0225 / limit);
+    std::ostringstream line;
+    for (double t_check : {0.0225, 0.045, 0.1125, 1.0125}) {
+      while (c.vv->time() < t_check - 0.5 * dt)
+        c.vv->step(dt);
+      line << " "
+           << 100 * c.l2_error([&](double y, double t) { return couette(y, t, V0, nu, L); },
+                               c.vv->time(), V0);
+    }
+    MESSAGE("Couette " << across << " across: L2 % of V0 at t = 0.0225, 0.045, 0.1125, 1.0125:"
+                       << line.str());
+  }
 }
 
 TEST_CASE("periodic box: total momentum is conserved to round-off, mass exactly") {
