@@ -9,26 +9,6 @@ namespace biosph::kernels {
 
 namespace {
 using Arch = xsimd::default_arch;
-
-template <class Eval, Real T, int Dim, class ViewT>
-void run_gather(const CellList<T, Dim>& cells, const CubicSpline<T, Dim>& kernel, const ViewT& view,
-                const Eval& eval, Backend backend, CellBlock block) {
-  cells.check(view.generation());
-  view.validate();
-  if (block.end > cells.cell_count() || block.begin > block.end)
-    throw std::out_of_range("cell block [" + std::to_string(block.begin) + ", " +
-                            std::to_string(block.end) + ") outside the " +
-                            std::to_string(cells.cell_count()) + " non-empty cells");
-  if (view.size() != cells.particle_count())
-    throw StaleCellList("view holds " + std::to_string(view.size()) +
-                        " particles, the cell list was built for " +
-                        std::to_string(cells.particle_count()));
-  const PositionArrays<T, Dim> x = view.template get_all<field::Position>();
-  if (backend == Backend::scalar)
-    gather_scalar(cells, x, kernel, eval, block);
-  else
-    gather_simd<Arch>(cells, x, kernel, eval, block, view.size());
-}
 } // namespace
 
 const char* simd_arch_name() {
@@ -45,7 +25,7 @@ void summation_density(const CellList<T, Dim>& cells, const CubicSpline<T, Dim>&
                        const DensityView<T, Dim>& view, Backend backend, CellBlock block) {
   const SummationDensity<T, Dim> eval{view.template get<field::Mass>(),
                                       view.template get<field::Density>()};
-  run_gather(cells, kernel, view, eval, backend, block);
+  run_gather_pass<Arch>(cells, kernel, view, eval, backend, block);
 }
 
 template <Real T, int Dim>
@@ -54,7 +34,7 @@ void continuity_rate(const CellList<T, Dim>& cells, const CubicSpline<T, Dim>& k
   const ContinuityRate<T, Dim> eval{view.template get_all<field::Velocity>(),
                                     view.template get<field::Mass>(),
                                     view.template get<field::DensityRate>()};
-  run_gather(cells, kernel, view, eval, backend, block);
+  run_gather_pass<Arch>(cells, kernel, view, eval, backend, block);
 }
 
 template <Real T, int Dim>
@@ -63,7 +43,7 @@ void velocity_gradient(const CellList<T, Dim>& cells, const CubicSpline<T, Dim>&
   const VelocityGradientSum<T, Dim> eval{
       view.template get_all<field::Velocity>(), view.template get<field::Mass>(),
       view.template get<field::Density>(), view.template get_all<field::VelocityGradient>()};
-  run_gather(cells, kernel, view, eval, backend, block);
+  run_gather_pass<Arch>(cells, kernel, view, eval, backend, block);
 }
 
 template <Real T, int Dim>
@@ -75,7 +55,7 @@ void scalar_laplacian(const CellList<T, Dim>& cells, const CubicSpline<T, Dim>& 
   const ScalarLaplacian<T, Dim> eval{view.template get<field::Mass>(),
                                      view.template get<field::Density>(), f.data(), out.data(),
                                      T(0.01) * kernel.h() * kernel.h()};
-  run_gather(cells, kernel, view, eval, backend, block);
+  run_gather_pass<Arch>(cells, kernel, view, eval, backend, block);
 }
 
 template <class Tag, class ViewT>

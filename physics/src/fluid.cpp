@@ -10,19 +10,6 @@ namespace biosph::physics {
 namespace {
 using Arch = xsimd::default_arch;
 
-template <class Eval, kernels::Real T, int Dim, class ViewT>
-void run(const kernels::CellList<T, Dim>& cells, const kernels::CubicSpline<T, Dim>& kernel,
-         const ViewT& view, const Eval& eval, kernels::Backend backend, CellBlock block) {
-  cells.check(view.generation());
-  view.validate();
-  if (block.end > cells.cell_count() || block.begin > block.end)
-    throw std::out_of_range("cell block outside the cell list");
-  const auto x = view.template get_all<fld::Position>();
-  if (backend == kernels::Backend::scalar)
-    kernels::gather_scalar(cells, x, kernel, eval, block);
-  else
-    kernels::gather_simd<Arch>(cells, x, kernel, eval, block, view.size());
-}
 } // namespace
 
 template <kernels::Real T, int Dim>
@@ -35,7 +22,7 @@ void fluid_continuity(const kernels::CellList<T, Dim>& cells,
   eval.mass = view.template get<fld::Mass>();
   eval.density_rate = view.template get<fld::DensityRate>();
   eval.phase = view.template get<fld::PhaseTag>();
-  run(cells, kernel, view, eval, backend, block);
+  kernels::run_gather_pass<Arch>(cells, kernel, view, eval, backend, block);
 }
 
 template <kernels::Real T, int Dim>
@@ -49,7 +36,7 @@ void fluid_velocity_gradient(const kernels::CellList<T, Dim>& cells,
   eval.density = view.template get<fld::Density>();
   eval.gradient = view.template get_all<fld::VelocityGradient>();
   eval.phase = view.template get<fld::PhaseTag>();
-  run(cells, kernel, view, eval, backend, block);
+  kernels::run_gather_pass<Arch>(cells, kernel, view, eval, backend, block);
 }
 
 template <kernels::Real T, int Dim>
@@ -69,7 +56,7 @@ void fluid_momentum_stress(const kernels::CellList<T, Dim>& cells,
   eval.acceleration = view.template get_all<fld::Acceleration>();
   eval.two_mu = T(2 * fluid.dynamic_viscosity);
   eval.eps = T(0.01) * kernel.h() * kernel.h();
-  run(cells, kernel, view, eval, backend, block);
+  kernels::run_gather_pass<Arch>(cells, kernel, view, eval, backend, block);
 }
 
 template <kernels::Real T, int Dim>
@@ -88,7 +75,7 @@ void wall_extrapolation(const kernels::CellList<T, Dim>& cells,
                               view.template get_all<fld::Acceleration>(),
                               g,
                               fluid};
-  run(cells, kernel, view, eval, backend, block);
+  kernels::run_gather_pass<Arch>(cells, kernel, view, eval, backend, block);
 }
 
 template <kernels::Real T, int Dim>
@@ -101,7 +88,7 @@ void fluid_momentum(const kernels::CellList<T, Dim>& cells,
       view.template get<fld::Pressure>(), view.template get_all<fld::MirrorVelocity>(),
       view.template get<fld::PhaseTag>(), view.template get_all<fld::Acceleration>(),
       T(2 * fluid.dynamic_viscosity),     T(0.01) * kernel.h() * kernel.h()};
-  run(cells, kernel, view, eval, backend, block);
+  kernels::run_gather_pass<Arch>(cells, kernel, view, eval, backend, block);
 }
 
 // Explicit instantiations: float/double x 2D/3D.

@@ -26,6 +26,8 @@
 #include <cstddef>
 #include <cstring>
 #include <limits>
+#include <stdexcept>
+#include <string>
 #include <type_traits>
 
 namespace biosph::kernels {
@@ -257,6 +259,33 @@ void gather_simd(const Cells& cells, const std::type_identity_t<PositionArrays<T
       eval.store(a, sum);
     }
   }
+}
+
+/// Which loop driver a pass runs: the scalar reference or the SIMD driver.
+enum class Backend { scalar, simd };
+
+/// Runs evaluator `eval` over the cells of `block` with the chosen driver, after the checks
+/// every compiled pass makes: the cell list matches the view's generation (StaleCellList),
+/// every field of the view is bound, the block lies inside the cell list and the view holds the
+/// particles the list was built for. Arch is the SIMD architecture of the calling source.
+template <class Arch, class Cells, class ViewT, class Eval, Real T, int Dim>
+void run_gather_pass(const Cells& cells, const CubicSpline<T, Dim>& kernel, const ViewT& view,
+                     const Eval& eval, Backend backend, CellBlock block) {
+  cells.check(view.generation());
+  view.validate();
+  if (block.end > cells.cell_count() || block.begin > block.end)
+    throw std::out_of_range("cell block [" + std::to_string(block.begin) + ", " +
+                            std::to_string(block.end) + ") outside the " +
+                            std::to_string(cells.cell_count()) + " non-empty cells");
+  if (view.size() != cells.particle_count())
+    throw StaleCellList("view holds " + std::to_string(view.size()) +
+                        " particles, the cell list was built for " +
+                        std::to_string(cells.particle_count()));
+  const PositionArrays<T, Dim> x = view.template get_all<field::Position>();
+  if (backend == Backend::scalar)
+    gather_scalar(cells, x, kernel, eval, block);
+  else
+    gather_simd<Arch>(cells, x, kernel, eval, block, view.size());
 }
 
 // --- reduce: max over particles (time-step rules)

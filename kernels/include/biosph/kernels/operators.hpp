@@ -164,10 +164,6 @@ struct MaxNorm {
 // --- Compiled passes
 // ------------------------------------------------------------------------------
 
-/// Which loop driver a pass runs: the scalar reference or the SIMD driver of the build's
-/// instruction set (simd_arch_name()).
-enum class Backend { scalar, simd };
-
 /// Name of the xsimd architecture the SIMD passes were compiled for (e.g. "avx512bw", "sse2").
 const char* simd_arch_name();
 /// Lanes of the SIMD passes for T.
