@@ -9,7 +9,6 @@ namespace biosph::physics {
 
 namespace {
 using Arch = xsimd::default_arch;
-
 } // namespace
 
 template <kernels::Real T, int Dim>
