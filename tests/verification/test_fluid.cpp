@@ -89,6 +89,11 @@ struct Channel {
     g.cutoff = m.cutoff();
     return g;
   }
+  // Steps of dt until the clock reaches t (dt divides the check times).
+  void run_to(double t, double dt) {
+    while (vv->time() < t - 0.5 * dt)
+      vv->step(dt);
+  }
   // Mean u_x of the fluid particles in each layer j (y around (j + 1/2) dx).
   std::vector<double> profile() {
     std::vector<double> sum(across, 0), count(across, 0);
@@ -130,12 +135,8 @@ PoiseuilleResult run_poiseuille(int across, physics::ViscousForm form) {
   const int per = int(std::ceil(0.0225 / limit));
   const double dt = 0.0225 / per;
   PoiseuilleResult r;
-  int step = 0;
   for (double t_check : {0.0225, 0.045, 0.1125, 1.0125}) {
-    while (step < int(std::lround(t_check / dt))) {
-      c.vv->step(dt);
-      ++step;
-    }
+    c.run_to(t_check, dt);
     r.errors.push_back(c.l2_error([&](double y, double t) { return poiseuille(y, t, F, nu, L); },
                                   c.vv->time(), u_max));
   }
@@ -164,12 +165,8 @@ TEST_CASE("Poiseuille flow between plates matches the series (Morris et al. 1997
   const double dt = 0.0225 / 32; // below Eq. 40's viscous limit 0.125 h^2 / nu = 7.03e-4 s
   CHECK(dt <= physics::stable_time_step(c.model.time_step_rule(), 0, 0));
   auto exact = [&](double y, double t) { return poiseuille(y, t, F, nu, L); };
-  int step = 0;
   for (double t_check : {0.0225, 0.045, 0.1125, 1.0125}) {
-    while (step < int(std::lround(t_check / dt))) {
-      c.vv->step(dt);
-      ++step;
-    }
+    c.run_to(t_check, dt);
     const double err = c.l2_error(exact, c.vv->time(), u_max);
     MESSAGE("Poiseuille, 20 across, t = " << c.vv->time() << ": L2 error " << err * 100
                                           << " % of u_max");
@@ -192,12 +189,8 @@ TEST_CASE("the stress form of the viscosity (Eqs. 19, 20) passes the same channe
   const double V0 = 2.5e-5, nu = 1e-6, L = 1e-3;
   Channel c(20, 0, V0, physics::ViscousForm::stress);
   const double dt = 0.0225 / 32;
-  int step = 0;
   for (double t_check : {0.0225, 0.045, 0.1125, 1.0125}) {
-    while (step < int(std::lround(t_check / dt))) {
-      c.vv->step(dt);
-      ++step;
-    }
+    c.run_to(t_check, dt);
     const double err =
         c.l2_error([&](double y, double t) { return couette(y, t, V0, nu, L); }, c.vv->time(), V0);
     MESSAGE("stress form, Couette 20 across, t = " << c.vv->time() << ": L2 " << err * 100 << " %");
@@ -210,12 +203,8 @@ TEST_CASE("Couette flow under a moving plate matches the series") {
   Channel c(20, 0, V0);
   const double dt = 0.0225 / 32;
   auto exact = [&](double y, double t) { return couette(y, t, V0, nu, L); };
-  int step = 0;
   for (double t_check : {0.0225, 0.045, 0.1125, 1.0125}) {
-    while (step < int(std::lround(t_check / dt))) {
-      c.vv->step(dt);
-      ++step;
-    }
+    c.run_to(t_check, dt);
     const double err = c.l2_error(exact, c.vv->time(), V0);
     MESSAGE("Couette, 20 across, t = " << c.vv->time() << ": L2 error " << err * 100 << " % of V0");
     CHECK(err < 0.02);
@@ -360,8 +349,7 @@ TEST_CASE("resolution study: hydrostatic column and Couette (run by hand: --no-s
     const double dt = 0.0225 / std::ceil(0.0225 / limit);
     std::ostringstream line;
     for (double t_check : {0.0225, 0.045, 0.1125, 1.0125}) {
-      while (c.vv->time() < t_check - 0.5 * dt)
-        c.vv->step(dt);
+      c.run_to(t_check, dt);
       line << " "
            << 100 * c.l2_error([&](double y, double t) { return couette(y, t, V0, nu, L); },
                                c.vv->time(), V0);
