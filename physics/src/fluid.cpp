@@ -64,12 +64,10 @@ void wall_extrapolation(const kernels::CellList<T, Dim>& cells,
                         const FluidParams& fluid, const std::type_identity_t<std::array<T, Dim>>& g,
                         kernels::Backend backend, CellBlock block) {
   fluid.validate();
-  const WallSums<T, Dim> eval{view.template get<fld::Pressure>(),
-                              view.template get<fld::Density>(),
+  const WallSums<T, Dim> eval{view.template get<fld::Density>(),
                               view.template get_all<fld::Velocity>(),
                               view.template get<fld::PhaseTag>(),
                               view.template get<fld::Pressure>(),
-                              view.template get<fld::Density>(),
                               view.template get_all<fld::MirrorVelocity>(),
                               view.template get_all<fld::Acceleration>(),
                               g,

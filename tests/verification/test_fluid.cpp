@@ -9,6 +9,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <cstring>
 #include <numbers>
 #include <random>
 #include <sstream>
@@ -40,6 +41,22 @@ double couette(double y, double t, double V0, double nu, double L) {
   return u;
 }
 
+// Mean u_x of the fluid particles in each of `layers` layers y in [j dx, (j + 1) dx), 2D or 3D.
+template <int Dim>
+std::vector<double> layer_profile(ParticleBuffer<double, Dim>& buf, double dx, int layers) {
+  std::vector<double> sum(layers, 0), count(layers, 0);
+  for (std::size_t i = 0; i < buf.size(); ++i) {
+    if (buf.template span<field::PhaseTag>()[i] != std::uint8_t(Phase::fluid))
+      continue;
+    const int j = std::clamp(int(buf.template span<field::Position>(1)[i] / dx), 0, layers - 1);
+    sum[j] += buf.template span<field::Velocity>(0)[i];
+    count[j] += 1;
+  }
+  for (int j = 0; j < layers; ++j)
+    sum[j] /= std::max(count[j], 1.0);
+  return sum;
+}
+
 struct Channel {
   ParticleBuffer<double, 2> buf;
   CellList<double, 2> cells;
@@ -51,7 +68,8 @@ struct Channel {
 
   // across particles between the plates, periodic in x over 8 dx; walls: 3 layers each side.
   Channel(int across_, double force, double top_speed,
-          physics::ViscousForm form = physics::ViscousForm::morris)
+          physics::ViscousForm form = physics::ViscousForm::morris,
+          std::size_t cell_grain = graph::default_cell_grain)
       : cells(make_grid(across_))
       , L(1e-3)
       , dx(1e-3 / across_)
@@ -72,8 +90,7 @@ struct Channel {
     set.add_walls({0, 0}, {len, L}, dx, 3, {{false, false}, {false, true}}, 1000,
                   {top_speed, 0}); // top
     set.write(buf);
-    vv =
-        std::make_unique<graph::VelocityVerlet<double, 2>>(buf, cells, model.integrator_settings());
+    vv = std::make_unique<graph::VelocityVerlet<double, 2>>(buf, cells, settings(cell_grain));
     model.install(*vv, grid);
     vv->initialise();
   }
@@ -89,25 +106,18 @@ struct Channel {
     g.cutoff = m.cutoff();
     return g;
   }
+  graph::VelocityVerlet<double, 2>::Settings settings(std::size_t cell_grain) const {
+    auto s = model.integrator_settings();
+    s.cell_grain = cell_grain;
+    return s;
+  }
   // Steps of dt until the clock reaches t (dt divides the check times).
   void run_to(double t, double dt) {
     while (vv->time() < t - 0.5 * dt)
       vv->step(dt);
   }
   // Mean u_x of the fluid particles in each layer j (y around (j + 1/2) dx).
-  std::vector<double> profile() {
-    std::vector<double> sum(across, 0), count(across, 0);
-    for (std::size_t i = 0; i < buf.size(); ++i) {
-      if (buf.span<field::PhaseTag>()[i] != std::uint8_t(Phase::fluid))
-        continue;
-      const int j = std::clamp(int(buf.span<field::Position>(1)[i] / dx), 0, across - 1);
-      sum[j] += buf.span<field::Velocity>(0)[i];
-      count[j] += 1;
-    }
-    for (int j = 0; j < across; ++j)
-      sum[j] /= std::max(count[j], 1.0);
-    return sum;
-  }
+  std::vector<double> profile() { return layer_profile(buf, dx, across); }
   template <class Exact>
   double l2_error(Exact&& exact, double t, double scale) {
     const auto u = profile();
@@ -464,17 +474,10 @@ TEST_CASE("3D Poiseuille between plates (periodic in x and z), coarse: the 3D pa
   for (double t_check : {0.1125, 1.0125}) {
     while (vv.time() < t_check - 0.5 * dt)
       vv.step(dt);
-    std::vector<double> sum(across, 0), count(across, 0);
-    for (std::size_t i = 0; i < buf.size(); ++i) {
-      if (buf.span<field::PhaseTag>()[i] != std::uint8_t(Phase::fluid))
-        continue;
-      const int j = std::clamp(int(buf.span<field::Position>(1)[i] / dx), 0, across - 1);
-      sum[j] += buf.span<field::Velocity>(0)[i];
-      count[j] += 1;
-    }
+    const auto u = layer_profile(buf, dx, across);
     double e = 0;
     for (int j = 0; j < across; ++j)
-      e += std::pow(sum[j] / count[j] - poiseuille((j + 0.5) * dx, vv.time(), F, nu, L), 2);
+      e += std::pow(u[j] - poiseuille((j + 0.5) * dx, vv.time(), F, nu, L), 2);
     const double err = std::sqrt(e / across) / u_max;
     MESSAGE("3D Poiseuille, 10 across, t = " << vv.time() << ": L2 error " << err * 100
                                              << " % of u_max");
@@ -483,4 +486,30 @@ TEST_CASE("3D Poiseuille between plates (periodic in x and z), coarse: the 3D pa
   // The 2D channel at the same 10 particles across has 2.2 % at steady state (resolution
   // study); the 3D kernel's lattice Laplacian is more accurate (+0.1 % against -0.5 %).
   CHECK(worst < 0.022);
+}
+
+TEST_CASE("a fluid step with walls gives the same bits on 1 and 2 threads") {
+  // Every pair stage writes only its own block's particles and reads no field it writes, so
+  // the state after 30 steps must not depend on the thread count.
+  auto run = [](std::size_t threads) {
+    graph::ThreadLimit limit(threads);
+    // one cell per task, so the two threads really split every pass
+    Channel c(10, 2e-4, 2.5e-5, physics::ViscousForm::morris, 1);
+    for (int k = 0; k < 30; ++k)
+      c.vv->step(5e-4);
+    std::vector<double> state;
+    for (int axis = 0; axis < 2; ++axis)
+      for (std::size_t i = 0; i < c.buf.size(); ++i) {
+        state.push_back(c.buf.span<field::Position>(axis)[i]);
+        state.push_back(c.buf.span<field::Velocity>(axis)[i]);
+      }
+    for (std::size_t i = 0; i < c.buf.size(); ++i) {
+      state.push_back(c.buf.span<field::Density>()[i]);
+      state.push_back(c.buf.span<field::Pressure>()[i]);
+    }
+    return state;
+  };
+  const auto one = run(1), two = run(2);
+  REQUIRE(one.size() == two.size());
+  CHECK(std::memcmp(one.data(), two.data(), one.size() * sizeof(double)) == 0);
 }

@@ -2,7 +2,7 @@
 // The weakly compressible fluid with Adami walls (MODEL.md secs. 4-7, 10) assembled on the
 // velocity-Verlet integrator:
 //   rates (n+1/2):  continuity (Eq. 12), walls included with their own velocity v_s
-//   state (n+1):    Tait equation of state (Eq. 23), then wall p, rho, v_w (Eqs. 25-28)
+//   state (n+1):    Tait equation of state (Eq. 23), then wall p, v_w (Eqs. 25-28), then rho_w
 //   forces (n+1):   body force (gravity, driving force, optional ramp), then pressure +
 //                   Morris viscous momentum (sec. 5/6), then the guard
 // Viscosity: the Morris, Fox & Zhu (1997) term for all pairs (default), or the stress form of
@@ -60,6 +60,7 @@ struct FluidModel {
     vv.add_state_stage(physics::TaitEquationOfState<T, Dim>{fluid});
     vv.add_state_stage(physics::MirrorFluidVelocity<T, Dim>{});
     vv.add_state_stage(physics::WallExtrapolationStage<T, Dim>{w, fluid, g, g_ramp});
+    vv.add_state_stage(physics::WallDensity<T, Dim>{fluid});
     if (fluid.viscous_form == physics::ViscousForm::stress) {
       vv.add_state_stage(physics::FluidVelocityGradientStage<T, Dim>{w}); // needs v_w of walls
       vv.add_state_stage(physics::NewtonianStress<T, Dim>{fluid});

@@ -68,6 +68,12 @@ inline T sqrt(T x) {
 }
 using xsimd::sqrt;
 
+template <Real T>
+inline T pow(T x, T y) {
+  return std::pow(x, y);
+}
+using xsimd::pow;
+
 // --- reciprocal square root --------------------------------------------------------------------
 // The smoothing kernel needs both q and 1/q; one reciprocal square root gives both (q = q2 * r,
 // 1/q = r). A hardware estimate refined by Newton steps is several times cheaper than a sqrt plus

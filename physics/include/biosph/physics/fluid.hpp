@@ -71,6 +71,16 @@ inline double sound_speed_for(double max_speed, double gravity, double depth) {
   return std::max(10 * max_speed, 10 * std::sqrt(std::abs(gravity) * depth));
 }
 
+/// Tait pressure (Eq. 23) of density rho, for a scalar or a batch.
+template <class V>
+V tait_pressure(const V& rho, const FluidParams& fluid) {
+  using S = kernels::scalar_t<V>;
+  const V x = rho * V(S(1 / fluid.rho0));
+  const V x2 = x * x;
+  const V xg = fluid.gamma == 7 ? x2 * x2 * x2 * x : kernels::pow(x, V(S(fluid.gamma)));
+  return V(S(fluid.b())) * (xg - V(S(1)));
+}
+
 /// Pressure from density for fluid particles (Eq. 23); other phases are left alone.
 template <kernels::Real T, int Dim>
 struct TaitEquationOfState {
@@ -83,34 +93,49 @@ struct TaitEquationOfState {
     const T* rho = v.template get<fld::Density>();
     const std::uint8_t* phase = v.template get<fld::PhaseTag>();
     T* p = v.template get<fld::Pressure>();
-    const double b = fluid.b(), inv_rho0 = 1 / fluid.rho0;
-    const bool tait7 = fluid.gamma == 7;
-    for (std::size_t i = first; i < last; ++i) {
-      if (phase[i] != std::uint8_t(kernels::Phase::fluid) &&
-          phase[i] != std::uint8_t(kernels::Phase::detached))
-        continue;
-      const double x = double(rho[i]) * inv_rho0;
-      const double x2 = x * x;
-      const double xg = tait7 ? x2 * x2 * x2 * x : std::pow(x, fluid.gamma);
-      p[i] = T(b * (xg - 1));
-    }
+    for (std::size_t i = first; i < last; ++i)
+      if (phase[i] == std::uint8_t(kernels::Phase::fluid) ||
+          phase[i] == std::uint8_t(kernels::Phase::detached))
+        p[i] = tait_pressure(rho[i], fluid);
+  }
+};
+
+/// rho_w from p_w by the inverse Tait law, argument clamped > 0 (MODEL.md sec. 7), for wall
+/// particles; runs after the wall extrapolation so that the pair stage never writes a field it
+/// reads.
+template <kernels::Real T, int Dim>
+struct WallDensity {
+  using view_type = kernels::View<T, Dim, In<fld::Pressure>, In<fld::PhaseTag>, Out<fld::Density>>;
+  static constexpr const char* name = "wall_density";
+  FluidParams fluid;
+  template <class Cells>
+  void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
+    const auto [first, last] = particle_range(cells, block);
+    const T* p = v.template get<fld::Pressure>();
+    const std::uint8_t* phase = v.template get<fld::PhaseTag>();
+    T* rho = v.template get<fld::Density>();
+    const double b = fluid.b(), inv_gamma = 1 / fluid.gamma;
+    for (std::size_t i = first; i < last; ++i)
+      if (phase[i] == std::uint8_t(kernels::Phase::wall))
+        rho[i] = T(fluid.rho0 * std::pow(std::max(1 + double(p[i]) / b, 1e-6), inv_gamma));
   }
 };
 
 // --- Pair evaluators ---------------------------------------------------------------------------
 
-/// Eq. 28 / 25 sums of a wall particle over its fluid neighbours.
+/// Eq. 28 / 25 sums of a wall particle over its fluid neighbours. It writes only the wall's
+/// Pressure and MirrorVelocity and reads neither: a fluid neighbour's pressure comes from its
+/// density through the Tait law, so blocks on other threads never read what this one writes.
+/// WallDensity then sets rho_w from p_w.
 template <kernels::Real T, int Dim>
 struct WallSums {
   static constexpr int terms = 2 + 2 * Dim; // sum W, sum p W, sum rho r W (Dim), sum v W (Dim)
   static constexpr kernels::KernelTerms kernel_terms = kernels::KernelTerms::value;
-  const T* pressure;
   const T* density;
   std::array<const T*, Dim> velocity;
   const std::uint8_t* phase;
   // outputs and constants for store()
   T* wall_pressure;
-  T* wall_density;
   std::array<T*, Dim> mirror_velocity;
   std::array<const T*, Dim> wall_acceleration;
   std::array<T, Dim> g;
@@ -120,13 +145,13 @@ struct WallSums {
 
   template <class V>
   struct Side {
-    V p, rho, fluid;
+    V rho, fluid;
     std::array<V, Dim> v;
   };
   template <class Ld>
   Side<typename Ld::value_type> load(std::size_t k, const Ld& ld) const {
     using V = typename Ld::value_type;
-    Side<V> s{ld(pressure, k), ld(density, k), ld(phase, k), {}};
+    Side<V> s{ld(density, k), ld(phase, k), {}};
     // phase == fluid (0) -> weight 1, anything else -> 0
     s.fluid = kernels::select(s.fluid == V(T(0)), V(T(1)), V(T(0)));
     for (int d = 0; d < Dim; ++d)
@@ -139,7 +164,7 @@ struct WallSums {
     std::array<V, terms> c;
     const V w = b.fluid * p.w;
     c[0] = w;
-    c[1] = b.p * w;
+    c[1] = tait_pressure(b.rho, fluid) * w;
     for (int d = 0; d < Dim; ++d) {
       c[2 + d] = b.rho * p.r[d] * w; // r_wf = r_w - r_f = r_ab
       c[2 + Dim + d] = b.v[d] * w;
@@ -147,9 +172,8 @@ struct WallSums {
     return c;
   }
   void store(std::size_t a, const std::array<T, terms>& s) const {
-    if (!(s[0] > T(0))) { // no fluid neighbour
+    if (!(s[0] > T(0))) { // no fluid neighbour: p_w = 0 (so rho_w = rho0), v_w = v_s
       wall_pressure[a] = 0;
-      wall_density[a] = T(fluid.rho0);
       for (int d = 0; d < Dim; ++d)
         mirror_velocity[d][a] = velocity[d][a];
       return;
@@ -157,11 +181,7 @@ struct WallSums {
     double p = s[1];
     for (int d = 0; d < Dim; ++d)
       p += (double(g[d]) - double(wall_acceleration[d][a])) * double(s[2 + d]);
-    p /= double(s[0]);
-    wall_pressure[a] = T(p);
-    // inverse Tait law, argument clamped > 0 (a strongly negative p_w would have none)
-    const double arg = std::max(1 + p / fluid.b(), 1e-6);
-    wall_density[a] = T(fluid.rho0 * std::pow(arg, 1 / fluid.gamma));
+    wall_pressure[a] = T(p / double(s[0]));
     for (int d = 0; d < Dim; ++d)
       mirror_velocity[d][a] = T(2 * double(velocity[d][a]) - double(s[2 + Dim + d]) / double(s[0]));
   }
@@ -380,9 +400,9 @@ struct MirrorFluidVelocity {
 // --- Compiled passes and their stages -----------------------------------------------------------
 
 template <kernels::Real T, int Dim>
-using WallView = kernels::View<T, Dim, In<fld::Position>, In<fld::Velocity>, In<fld::PhaseTag>,
-                               Out<fld::Pressure>, Out<fld::Density>, Out<fld::MirrorVelocity>,
-                               In<fld::Acceleration>>;
+using WallView =
+    kernels::View<T, Dim, In<fld::Position>, In<fld::Velocity>, In<fld::PhaseTag>, In<fld::Density>,
+                  In<fld::Acceleration>, Out<fld::Pressure>, Out<fld::MirrorVelocity>>;
 template <kernels::Real T, int Dim>
 using MomentumView =
     kernels::View<T, Dim, In<fld::Position>, In<fld::Mass>, In<fld::Density>, In<fld::Pressure>,
@@ -422,7 +442,8 @@ void fluid_continuity(const kernels::CellList<T, Dim>& cells,
                       const FluidContinuityView<T, Dim>& view, kernels::Backend backend,
                       CellBlock block);
 
-/// Wall pressure, density and mirrored velocity (Eqs. 25-28) for the walls of `block`.
+/// Wall pressure and mirrored velocity (Eqs. 25, 28) for the walls of `block`; WallDensity
+/// derives rho_w afterwards.
 template <kernels::Real T, int Dim>
 void wall_extrapolation(const kernels::CellList<T, Dim>& cells,
                         const kernels::CubicSpline<T, Dim>& kernel, const WallView<T, Dim>& view,
