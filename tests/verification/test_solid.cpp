@@ -38,7 +38,9 @@ struct CantileverResult {
 // at x = 0 by three prescribed columns (x in [-3 dx, 0)), first bending mode kL = 1.875, plane
 // strain, alpha = beta = 1 as in the original. Runs `periods` analytic periods.
 CantileverResult run_cantilever(int across, double v_f, bool artificial_stress, double periods,
-                                bool correct_gradient = true) {
+                                bool correct_gradient = true,
+                                double h_over_dx = kernels::default_h_over_dx,
+                                double stress_epsilon = 0.3) {
   const double L = 0.2, H = 0.02, rho = 1000, E = 2e6, nu = 0.3975, kL = 1.875;
   const double dx = H / across;
   graph::SolidModel<double, 2> m;
@@ -48,8 +50,10 @@ CantileverResult run_cantilever(int across, double v_f, bool artificial_stress, 
   m.solid.alpha = 1;
   m.solid.beta = 1;
   m.solid.artificial_stress = artificial_stress;
+  m.solid.stress_epsilon = stress_epsilon;
   m.solid.correct_gradient = correct_gradient;
   m.dx = dx;
+  m.h_over_dx = h_over_dx;
   m.skin = 0.1 * dx;
   const double c0 = m.solid.sound_speed(2);
   const double k = kL / L;
@@ -158,11 +162,15 @@ TEST_CASE("KNOWN FAILING: cantilever period within 5 % of the thin-plate value, 
 }
 
 // Knobs: ACROSS (particles across H, default 8), VF (V_f, default 0.01), NOAS=1 (artificial
-// stress off), PLAIN=1 (the paper's uncorrected gradients).
+// stress off), PLAIN=1 (the paper's uncorrected gradients), HDX (h/dx, default
+// 1.5), EPS (e of Eq. 33, default 0.3).
 TEST_CASE("resolution study: cantilever (run by hand: --no-skip)" * doctest::skip()) {
   const int across = std::getenv("ACROSS") ? std::atoi(std::getenv("ACROSS")) : 8;
   const double v_f = std::getenv("VF") ? std::atof(std::getenv("VF")) : 0.01;
-  const auto r = run_cantilever(across, v_f, !std::getenv("NOAS"), 2.3, !std::getenv("PLAIN"));
+  const double h_over_dx = std::getenv("HDX") ? std::atof(std::getenv("HDX")) : 1.5;
+  const double eps = std::getenv("EPS") ? std::atof(std::getenv("EPS")) : 0.3;
+  const auto r =
+      run_cantilever(across, v_f, !std::getenv("NOAS"), 2.3, !std::getenv("PLAIN"), h_over_dx, eps);
   MESSAGE("cantilever, " << across << " across: period " << r.period << " s against " << r.analytic
                          << " s (" << 100 * (r.period / r.analytic - 1) << " %), amplitude "
                          << r.amplitude << ", closest pair " << r.closest_pair << " dx");
@@ -535,4 +543,69 @@ TEST_CASE("fluid and solid stages in one graph: apart, each evolves as it does a
   }
   MESSAGE("one graph against two: largest position/velocity difference " << worst);
   CHECK(worst == 0.0);
+}
+
+// The corrected velocity gradient L M^-1 on a plate 8 particles thick: exact for a linear field
+// at every particle, the free surfaces and corners included. For the bending field
+// v_x = -y (x - x0) it is exact only where the support is whole; a surface row sees the strain
+// rate at the centroid of its neighbours, which is why the cantilever is soft (docs/solid.md).
+TEST_CASE("corrected velocity gradient on a plate: exact for linear fields up to the surface; "
+          "in bending the outer rows lag") {
+  const int across = 8;
+  const double H = 0.02, dx = H / across, L = 0.1, x0 = L / 2;
+  physics::ParticleSet<double, 2> set;
+  set.add_box({0, -H / 2}, {L, H / 2}, dx, Phase::biofilm, 1000);
+  ParticleBuffer<double, 2> buf;
+  set.write(buf);
+  const auto kernel = SmoothingKernel<double, 2>::from_spacing(dx);
+  GridSpec<double, 2> grid;
+  grid.lower = {-0.05, -0.05};
+  grid.upper = {0.15, 0.05};
+  grid.cutoff = kernel.support();
+  CellList<double, 2> cells(grid);
+  cells.rebuild(buf);
+  auto rates = [&](auto velocity) {
+    for (std::size_t i = 0; i < buf.size(); ++i) {
+      const auto v = velocity(buf.span<field::Position>(0)[i], buf.span<field::Position>(1)[i]);
+      buf.span<field::Velocity>(0)[i] = v[0];
+      buf.span<field::Velocity>(1)[i] = v[1];
+    }
+    auto view = buf.view<In<field::Position>, In<field::Velocity>, In<field::Mass>,
+                         In<field::Density>, In<field::PhaseTag>, Out<field::VelocityGradient>,
+                         Out<field::GradientCorrection>, Out<field::DensityRate>>();
+    physics::solid_rates(cells, kernel, view, 1000.0, true, Backend::simd,
+                         physics::CellBlock{0, cells.cell_count()});
+  };
+  const double G[2][2] = {{0.3, -1.1}, {0.7, 0.2}};
+  rates([&](double x, double y) {
+    return std::array<double, 2>{G[0][0] * x + G[0][1] * y, G[1][0] * x + G[1][1] * y};
+  });
+  double worst = 0;
+  for (std::size_t i = 0; i < buf.size(); ++i)
+    for (int c = 0; c < 4; ++c)
+      worst = std::max(worst, std::abs(buf.span<field::VelocityGradient>(c)[i] - G[c / 2][c % 2]));
+  MESSAGE("linear field: largest error of L " << worst << " (|G| ~ 1)");
+  CHECK(worst < 1e-12);
+
+  rates([&](double x, double y) {
+    return std::array<double, 2>{-y * (x - x0), 0.5 * (x - x0) * (x - x0)};
+  });
+  double interior = 0, outer = 0, second = 0;
+  for (std::size_t i = 0; i < buf.size(); ++i) {
+    const double x = buf.span<field::Position>(0)[i], y = buf.span<field::Position>(1)[i];
+    if (x < kernel.support() || x > L - kernel.support())
+      continue;                                                        // away from the plate's ends
+    const double ratio = buf.span<field::VelocityGradient>(0)[i] / -y; // L_xx / exact
+    const double depth = H / 2 - std::abs(y);                          // to the nearest surface
+    if (depth > kernel.support())
+      interior = std::max(interior, std::abs(ratio - 1));
+    else if (depth < dx)
+      outer = ratio;
+    else if (depth < 2 * dx)
+      second = ratio;
+  }
+  MESSAGE("bending at 8 across: L_xx / exact = " << outer << " on the outer rows, " << second
+                                                 << " on the next, interior error " << interior);
+  CHECK(interior < 1e-10);
+  CHECK(outer < 1);
 }
