@@ -307,7 +307,7 @@ TEST_CASE("case file: --set overrides are applied before validation, and checked
                        doctest::Contains("/nonexistent/case.toml: cannot open"), io::CaseError);
 }
 
-TEST_CASE("snapshots: HDF5 datasets, attributes and the XDMF index read back; no temporary "
+TEST_CASE("snapshots: HDF5 datasets, attributes and the XDMF index read back, and no temporary "
           "file is left") {
   const auto dir = temp_dir("snapshots");
   io::SnapshotSeries series(dir, "demo", "case text");
