@@ -61,8 +61,7 @@ template <kernels::Real T, int Dim>
 void solid_momentum(const kernels::CellList<T, Dim>& cells,
                     const kernels::SmoothingKernel<T, Dim>& kernel,
                     const SolidMomentumView<T, Dim>& view, const SolidParams& solid, T dx,
-                    double wall_rest_density, const std::type_identity_t<std::array<T, Dim>>& g,
-                    kernels::Backend backend, CellBlock block) {
+                    double wall_rest_density, kernels::Backend backend, CellBlock block) {
   solid.validate();
   if (!(dx > T(0)))
     throw std::invalid_argument("solid momentum: dx must be > 0");
@@ -71,7 +70,6 @@ void solid_momentum(const kernels::CellList<T, Dim>& cells,
   SolidMomentum<T, Dim> eval;
   eval.mass = view.template get<fld::Mass>();
   eval.density = view.template get<fld::Density>();
-  eval.pressure = view.template get<fld::Pressure>();
   eval.velocity = view.template get_all<fld::Velocity>();
   constexpr int n = SolidMomentum<T, Dim>::in_plane;
   eval.stress_term = view.template get_all<fld::StressTerm>();
@@ -87,7 +85,26 @@ void solid_momentum(const kernels::CellList<T, Dim>& cells,
   eval.exponent = solid.stress_exponent;
   eval.use_artificial_stress = solid.artificial_stress;
   eval.wall_rest_density = T(wall_rest_density);
+  kernels::run_gather_pass<Arch>(cells, kernel, view, eval, backend, block);
+}
+
+template <kernels::Real T, int Dim>
+void solid_wall_stress(const kernels::CellList<T, Dim>& cells,
+                       const kernels::SmoothingKernel<T, Dim>& kernel,
+                       const SolidWallStressView<T, Dim>& view, double rho0,
+                       const std::type_identity_t<std::array<T, Dim>>& g, kernels::Backend backend,
+                       CellBlock block) {
+  if (!(rho0 > 0))
+    throw std::invalid_argument("solid wall stress: rest density must be > 0");
+  SolidWallStress<T, Dim> eval;
+  eval.density = view.template get<fld::Density>();
+  eval.pressure = view.template get<fld::Pressure>();
+  for (int c = 0; c < SolidWallStress<T, Dim>::in_plane; ++c)
+    eval.stress[c] = view.template get<fld::Stress>(c);
+  eval.phase = view.template get<fld::PhaseTag>();
+  eval.stress_term = view.template get_all<fld::StressTerm>();
   eval.g = g;
+  eval.inv_rho0_sq = T(1 / (rho0 * rho0));
   kernels::run_gather_pass<Arch>(cells, kernel, view, eval, backend, block);
 }
 
@@ -117,18 +134,34 @@ template void solid_rates(const kernels::CellList<double, 3>&,
 template void solid_momentum(const kernels::CellList<float, 2>&,
                              const kernels::SmoothingKernel<float, 2>&,
                              const SolidMomentumView<float, 2>&, const SolidParams&, float, double,
-                             const std::array<float, 2>&, kernels::Backend, CellBlock);
+                             kernels::Backend, CellBlock);
 template void solid_momentum(const kernels::CellList<float, 3>&,
                              const kernels::SmoothingKernel<float, 3>&,
                              const SolidMomentumView<float, 3>&, const SolidParams&, float, double,
-                             const std::array<float, 3>&, kernels::Backend, CellBlock);
+                             kernels::Backend, CellBlock);
 template void solid_momentum(const kernels::CellList<double, 2>&,
                              const kernels::SmoothingKernel<double, 2>&,
                              const SolidMomentumView<double, 2>&, const SolidParams&, double,
-                             double, const std::array<double, 2>&, kernels::Backend, CellBlock);
+                             double, kernels::Backend, CellBlock);
 template void solid_momentum(const kernels::CellList<double, 3>&,
                              const kernels::SmoothingKernel<double, 3>&,
                              const SolidMomentumView<double, 3>&, const SolidParams&, double,
-                             double, const std::array<double, 3>&, kernels::Backend, CellBlock);
+                             double, kernels::Backend, CellBlock);
 
+template void solid_wall_stress(const kernels::CellList<float, 2>&,
+                                const kernels::SmoothingKernel<float, 2>&,
+                                const SolidWallStressView<float, 2>&, double,
+                                const std::array<float, 2>&, kernels::Backend, CellBlock);
+template void solid_wall_stress(const kernels::CellList<float, 3>&,
+                                const kernels::SmoothingKernel<float, 3>&,
+                                const SolidWallStressView<float, 3>&, double,
+                                const std::array<float, 3>&, kernels::Backend, CellBlock);
+template void solid_wall_stress(const kernels::CellList<double, 2>&,
+                                const kernels::SmoothingKernel<double, 2>&,
+                                const SolidWallStressView<double, 2>&, double,
+                                const std::array<double, 2>&, kernels::Backend, CellBlock);
+template void solid_wall_stress(const kernels::CellList<double, 3>&,
+                                const kernels::SmoothingKernel<double, 3>&,
+                                const SolidWallStressView<double, 3>&, double,
+                                const std::array<double, 3>&, kernels::Backend, CellBlock);
 } // namespace biosph::physics

@@ -49,11 +49,11 @@ struct SolidModel : Discretisation<T, Dim> {
     vv.add_rate_stage(physics::JaumannStressRate<T, Dim>{solid.shear_modulus(), solid.plane});
     vv.add_state_stage(
         physics::SolidEquationOfState<T, Dim>{solid.bulk_modulus(Dim), solid.rho0, this->g_ramp});
+    vv.add_state_stage(physics::SolidWallStressStage<T, Dim>{w, solid.rho0, this->g, this->g_ramp});
     vv.add_state_stage(physics::SolidStressTerm<T, Dim>{solid.correct_gradient});
     if (solid.artificial_stress)
       vv.add_state_stage(physics::ArtificialStressStage<T, Dim>{solid.stress_epsilon});
-    vv.add_force_stage(physics::SolidMomentumStage<T, Dim>{w, solid, this->dx, wall_density(),
-                                                           this->g, this->g_ramp});
+    vv.add_force_stage(physics::SolidMomentumStage<T, Dim>{w, solid, this->dx, wall_density()});
     vv.add_force_stage(physics::PrescribedMotion<T, Dim>{});
     if (with_guard)
       vv.add_force_stage(physics::Guard<T, Dim>{domain, T(0)});

@@ -1,7 +1,7 @@
 #pragma once
 // Hypo-elastic biofilm solid (MODEL.md secs. 5, 6):
-//   rates (half step), one pair pass over solid neighbours (sec. 7: the solid's own sums run
-//   over solid particles only; walls enter the continuity with the solid's own density):
+//   rates (half step), one pair pass over solid and wall neighbours (sec. 7: fluid particles
+//   do not enter; walls enter with their rest volume, the continuity with the solid's density):
 //     L_a = sum_b V_b (v_b - v_a) (x) grad_a W_ab                          (Eq. 7)
 //     drho_a/dt = sum_b m_b v_ab . grad_a W_ab                             (Eq. 12)
 //   Jaumann rate (Eqs. 21, 22), D = (L + L^T)/2, Omega = (L - L^T)/2:
@@ -18,9 +18,11 @@
 //               . grad_a W_ab + g,      f_ab = W_ab / W(dx)
 //     Pi_ab = (-alpha c0 mu_ab + beta mu_ab^2) / rho_ab for v_ab . r_ab < 0, else 0 (Eq. 32),
 //     mu_ab = h v_ab . r_ab / (r^2 + 0.01 h^2), rho_ab the pair mean.
-//   solid-wall pairs (a solid resting on dummy particles): the wall mirrors the solid, as
-//   Adami et al. mirror the fluid, pair by pair: rho_w = rho_a, m_w = rho_a V_w and
-//   p_w = max(p_a + rho_a g . (r_w - r_a), 0); the wall only pushes (p_a enters as max(p_a, 0)).
+//   solid-wall pairs (a solid on dummy particles, bonded to them): the wall carries the
+//   solid's stress extrapolated as Adami et al. extrapolate the fluid's pressure,
+//     sigma_w = sum_b [sigma_b - rho_b (g . (r_w - r_b)) I] W_wb / sum_b W_wb,
+//   and enters the momentum sum as a solid neighbour with m_w = rho_a V_w, A_w = sigma_w/rho0^2.
+//   Next to a wall the gradient and divergence stay plain (the walls complete the support).
 // Particles with flag::prescribed keep their velocity (a clamped root, a driven end).
 
 #include "biosph/kernels/cell_list.hpp"
@@ -126,16 +128,17 @@ struct SolidParams {
 // --- Rates at the half step ----------------------------------------------------------------------
 
 /// L_a (Eq. 7) and drho_a/dt (Eq. 12) of solid particles in one pair pass. Solid neighbours
-/// enter with their own mass and density; wall neighbours (contact) enter the continuity with
-/// the solid's density, m_w -> rho_a V_w, and not the velocity gradient.
-/// With `correct_gradient`, L_a is multiplied by the inverse of the moment matrix
+/// enter with their own mass and density; wall neighbours (a solid bonded to a wall) enter with
+/// their rest volume V_w, and the continuity with the solid's density, m_w -> rho_a V_w.
+/// With `correct_gradient`, away from walls, L_a is multiplied by the inverse of the moment matrix
 /// M_a = sum_b V_b (x_b - x_a) (x) grad_a W_ab (Bonet & Lok 1999; Randles & Libersky 1996),
 /// which makes it exact for a linear velocity field also where the support is cut by a free
 /// surface: without it a surface particle sees about half its strain rate, and a thin plate
 /// in bending is too soft at first order in dx (docs/solid.md, the cantilever).
 template <kernels::Real T, int Dim>
 struct SolidRates {
-  static constexpr int terms = 2 * Dim * Dim + 2; // L (raw), drho/dt solid, M, drho/dt walls
+  // L (raw), drho/dt solid, M, drho/dt walls, wall weight
+  static constexpr int terms = 2 * Dim * Dim + 3;
   static constexpr kernels::KernelTerms kernel_terms = kernels::KernelTerms::gradient;
   static constexpr bool skip_empty_batches = true;
   std::array<const T*, Dim> velocity;
@@ -171,7 +174,11 @@ struct SolidRates {
   std::array<V, terms> operator()(const kernels::Pair<V, Dim>& p, const Side<V>& a,
                                   const Side<V>& b) const {
     const V vol = b.m / b.rho;
-    const V vf = b.solid * vol * p.f; // V_b F for solid neighbours, 0 otherwise
+    const V wall_vol = b.wall * b.m / V(wall_rest_density);
+    // L sums solid and wall neighbours (the solid is bonded to a wall, which moves with its own
+    // velocity); M sums the solid only.
+    const V vf = (b.solid * vol + wall_vol) * p.f;
+    const V vf_solid = b.solid * vol * p.f;
     std::array<V, terms> c;
     V v_dot_r = V(T(0));
     for (int i = 0; i < Dim; ++i) {
@@ -179,42 +186,50 @@ struct SolidRates {
       v_dot_r = v_dot_r - dv * p.r[i]; // v_ab . r_ab
       for (int j = 0; j < Dim; ++j) {
         c[i * Dim + j] = vf * dv * p.r[j];
-        c[Dim * Dim + 1 + i * Dim + j] = V(T(0)) - vf * p.r[i] * p.r[j]; // (x_b - x_a)_i F r_j
+        c[Dim * Dim + 1 + i * Dim + j] =
+            V(T(0)) - vf_solid * p.r[i] * p.r[j]; // (x_b - x_a)_i F r_j
       }
     }
     c[Dim * Dim] = b.solid * b.m * p.f * v_dot_r;
-    c[2 * Dim * Dim + 1] = b.wall * a.rho * b.m / V(wall_rest_density) * p.f * v_dot_r;
+    c[2 * Dim * Dim + 1] = wall_vol * a.rho * p.f * v_dot_r;
+    c[2 * Dim * Dim + 2] = V(T(0)) - wall_vol * p.f * p.r2; // > 0 iff a wall is in the support
     return c;
   }
-  void store(std::size_t a, const std::array<T, terms>& s) const {
-    const T wall_rate = s[2 * Dim * Dim + 1];
-    std::array<T, Dim * Dim> inv{};
-    const T* m = s.data() + Dim * Dim + 1;
-    bool ok = correct_gradient;
-    if (ok) {
-      if constexpr (Dim == 2) {
-        const T det = m[0] * m[3] - m[1] * m[2];
-        ok = std::abs(det) > T(1e-3); // M = I on a full lattice; a near-isolated particle keeps L
-        if (ok)
-          inv = {m[3] / det, -m[1] / det, -m[2] / det, m[0] / det};
-      } else {
-        const T c00 = m[4] * m[8] - m[5] * m[7], c01 = m[5] * m[6] - m[3] * m[8],
-                c02 = m[3] * m[7] - m[4] * m[6];
-        const T det = m[0] * c00 + m[1] * c01 + m[2] * c02;
-        ok = std::abs(det) > T(1e-3);
-        if (ok)
-          inv = {c00 / det, (m[2] * m[7] - m[1] * m[8]) / det, (m[1] * m[5] - m[2] * m[4]) / det,
-                 c01 / det, (m[0] * m[8] - m[2] * m[6]) / det, (m[2] * m[3] - m[0] * m[5]) / det,
-                 c02 / det, (m[1] * m[6] - m[0] * m[7]) / det, (m[0] * m[4] - m[1] * m[3]) / det};
-      }
+  /// M^-1 in inv; false (inv untouched) where M is near-singular: a near-isolated particle.
+  static bool invert(const T* m, std::array<T, Dim * Dim>& inv) {
+    if constexpr (Dim == 2) {
+      const T det = m[0] * m[3] - m[1] * m[2];
+      if (!(std::abs(det) > T(1e-3))) // M = I on a full lattice
+        return false;
+      inv = {m[3] / det, -m[1] / det, -m[2] / det, m[0] / det};
+    } else {
+      const T c00 = m[4] * m[8] - m[5] * m[7], c01 = m[5] * m[6] - m[3] * m[8],
+              c02 = m[3] * m[7] - m[4] * m[6];
+      const T det = m[0] * c00 + m[1] * c01 + m[2] * c02;
+      if (!(std::abs(det) > T(1e-3)))
+        return false;
+      inv = {c00 / det, (m[2] * m[7] - m[1] * m[8]) / det, (m[1] * m[5] - m[2] * m[4]) / det,
+             c01 / det, (m[0] * m[8] - m[2] * m[6]) / det, (m[2] * m[3] - m[0] * m[5]) / det,
+             c02 / det, (m[1] * m[6] - m[0] * m[7]) / det, (m[0] * m[4] - m[1] * m[3]) / det};
     }
-    if (!ok)
-      for (int i = 0; i < Dim; ++i)
-        for (int j = 0; j < Dim; ++j)
-          inv[i * Dim + j] = i == j ? T(1) : T(0);
+    return true;
+  }
+  void store(std::size_t a, const std::array<T, terms>& s) const {
+    std::array<T, Dim * Dim> identity{};
+    for (int i = 0; i < Dim; ++i)
+      identity[i * Dim + i] = T(1);
+    // L M^-1 away from walls: exact for a linear velocity field where a free surface cuts the
+    // support. Next to a wall the walls complete the support, as Adami's dummy particles do for
+    // the fluid, and carry the solid's extrapolated stress (SolidWallStress): there L and the
+    // divergence stay plain (C = I). The correction next to walls was tried and is unstable:
+    // a block resting on a wall blows up after 0.6 s (docs/solid.md).
+    std::array<T, Dim* Dim> inv = identity;
+    const bool near_wall = s[2 * Dim * Dim + 2] > T(0);
+    if (correct_gradient && !near_wall)
+      invert(s.data() + Dim * Dim + 1, inv);
     for (int i = 0; i < Dim; ++i)
       for (int j = 0; j < Dim; ++j) {
-        T l = 0; // L M^-1
+        T l = 0;
         for (int k = 0; k < Dim; ++k)
           l += s[i * Dim + k] * inv[k * Dim + j];
         gradient[i * Dim + j][a] = l;
@@ -222,7 +237,7 @@ struct SolidRates {
       }
     // The plain Eq. 12 sum, also with the correction: -rho tr(L M^-1) was tried and makes the
     // cantilever softer (period +15.1 % instead of +13.1 % at 8 across, docs/solid.md).
-    density_rate[a] = s[Dim * Dim] + wall_rate;
+    density_rate[a] = s[Dim * Dim] + s[2 * Dim * Dim + 1];
   }
 };
 
@@ -347,6 +362,70 @@ struct SolidStressTerm {
   }
 };
 
+/// The stress a wall particle carries towards the solid (a solid resting on dummy particles):
+/// Adami et al.'s wall pressure (MODEL.md sec. 4, Eq. 27) generalised to the stress tensor,
+///   sigma_w = sum_b [sigma_b - rho_b (g . (r_w - r_b)) I] W_wb / sum_b W_wb
+/// over the solid neighbours b, stored as its stress term A_w = sigma_w / rho0^2 (C_w = I), so
+/// that the solid's momentum sums walls as it sums solid neighbours. Walls with no solid
+/// neighbour get A_w = 0. The wall is bonded: it passes tension and shear as well as pressure.
+template <kernels::Real T, int Dim>
+struct SolidWallStress {
+  static constexpr int in_plane = Dim == 3 ? 6 : 3;
+  static constexpr int terms = 1 + in_plane + Dim; // sum W, sum W sigma_b, sum W rho_b r_wb
+  static constexpr kernels::KernelTerms kernel_terms = kernels::KernelTerms::value;
+  static constexpr bool skip_empty_batches = true;
+  const T* density;
+  const T* pressure;
+  std::array<const T*, in_plane> stress;
+  const std::uint8_t* phase;
+  std::array<T*, Dim * Dim> stress_term;
+  std::array<T, Dim> g;
+  T inv_rho0_sq;
+
+  bool wants(std::size_t a) const { return phase[a] == std::uint8_t(kernels::Phase::wall); }
+  template <class V>
+  struct Side {
+    V rho, p, solid;
+    std::array<V, in_plane> s;
+  };
+  template <class Ld>
+  Side<typename Ld::value_type> load(std::size_t k, const Ld& ld) const {
+    using V = typename Ld::value_type;
+    Side<V> side;
+    side.rho = ld(density, k);
+    side.p = ld(pressure, k);
+    side.solid = phase_weight(ld(phase, k), kernels::Phase::biofilm);
+    for (int c = 0; c < in_plane; ++c)
+      side.s[c] = ld(stress[c], k);
+    return side;
+  }
+  template <class V>
+  std::array<V, terms> operator()(const kernels::Pair<V, Dim>& p, const Side<V>&,
+                                  const Side<V>& b) const {
+    const V w = b.solid * p.w;
+    std::array<V, terms> c;
+    c[0] = w;
+    for (int k = 0; k < in_plane; ++k)
+      c[1 + k] = w * (b.s[k] - (k < Dim ? b.p : V(T(0))));
+    for (int d = 0; d < Dim; ++d)
+      c[1 + in_plane + d] = w * b.rho * p.r[d]; // r_wb = r_w - r_b
+    return c;
+  }
+  void store(std::size_t a, const std::array<T, terms>& s) const {
+    const bool near_solid = s[0] > T(0);
+    T g_dot = 0;
+    for (int d = 0; d < Dim; ++d)
+      g_dot += g[d] * s[1 + in_plane + d];
+    for (int i = 0; i < Dim; ++i)
+      for (int j = 0; j < Dim; ++j) {
+        const T sigma =
+            near_solid ? (s[1 + fld::symmetric_index(i, j, Dim)] - (i == j ? g_dot : T(0))) / s[0]
+                       : T(0);
+        stress_term[i * Dim + j][a] = sigma * inv_rho0_sq;
+      }
+  }
+};
+
 /// R_a of Eq. 33 for one particle from its in-plane sigma/rho^2 (symmetric_index storage):
 /// principal axes by Eigen's closed-form solver, R' = -e max(sigma', 0), rotated back.
 template <kernels::Real T, int Dim>
@@ -384,8 +463,8 @@ struct ArtificialStressStage {
 // --- Momentum at the full step
 // ----------------------------------------------------------------------
 
-/// Stress, artificial viscosity and artificial stress accelerations of solid particles (solid
-/// neighbours), plus the mirrored-solid wall pressure (wall neighbours).
+/// Stress, artificial viscosity and artificial stress accelerations of solid particles, over
+/// solid neighbours and over wall neighbours carrying the solid's extrapolated stress.
 template <kernels::Real T, int Dim>
 struct SolidMomentum {
   static constexpr int terms = Dim;
@@ -394,9 +473,8 @@ struct SolidMomentum {
   static constexpr bool skip_empty_batches = true;
   const T* mass;
   const T* density;
-  const T* pressure;
   std::array<const T*, Dim> velocity;
-  std::array<const T*, Dim * Dim> stress_term; ///< A = sigma C^T / rho^2 (SolidStressTerm)
+  std::array<const T*, Dim * Dim> stress_term; ///< A = sigma C^T / rho^2; walls: sigma_w / rho0^2
   std::array<const T*, in_plane> artificial;
   const std::uint8_t* phase;
   std::array<T*, Dim> acceleration;
@@ -406,12 +484,11 @@ struct SolidMomentum {
   int exponent;    ///< n of Eq. 33
   bool use_artificial_stress;
   T wall_rest_density; ///< V_w = m_w / this
-  std::array<T, Dim> g;
 
   bool wants(std::size_t a) const { return phase[a] == std::uint8_t(kernels::Phase::biofilm); }
   template <class V>
   struct Side {
-    V m, rho, p, solid, wall;
+    V m, rho, solid, wall;
     std::array<V, Dim> v;
     std::array<V, Dim * Dim> A;
     std::array<V, in_plane> r;
@@ -422,7 +499,6 @@ struct SolidMomentum {
     Side<V> s;
     s.m = ld(mass, k);
     s.rho = ld(density, k);
-    s.p = ld(pressure, k);
     const V ph = ld(phase, k);
     s.solid = phase_weight(ph, kernels::Phase::biofilm);
     s.wall = phase_weight(ph, kernels::Phase::wall);
@@ -453,16 +529,10 @@ struct SolidMomentum {
       for (int k = 1; k < exponent; ++k)
         fn = fn * f;
     }
-    // wall pair: rho_w = rho_a, m_w = rho_a V_w, p_w = max(p_a + rho_a g . (r_w - r_a), 0)
-    V g_dot_r = zero; // g . (r_w - r_a) = -g . r_ab
-    for (int d = 0; d < Dim; ++d)
-      g_dot_r = g_dot_r - V(g[d]) * p.r[d];
-    const V pa_plus = kernels::max(a.p, zero);
-    const V p_wall = kernels::max(a.p + a.rho * g_dot_r, zero);
-    const V wall_factor = b.wall * (b.m / V(wall_rest_density)) / a.rho; // m_w / rho_w^2
-    const V iso = b.solid * b.m * pi + wall_factor * (pa_plus + p_wall);
-    // solid pair: m_b ((A_a + A_b) + f^n (R_a + R_b)) . grad W, A = sigma C^T / rho^2
-    const V scale = b.solid * b.m * p.f;
+    const V iso = b.solid * b.m * pi;
+    // m_b ((A_a + A_b) + f^n (R_a + R_b)) . grad W, A = sigma C^T / rho^2; a wall enters with
+    // m_w = rho_a V_w and its extrapolated A_w (SolidWallStress), R_w = 0
+    const V scale = (b.solid * b.m + b.wall * a.rho * b.m / V(wall_rest_density)) * p.f;
     std::array<V, terms> c;
     for (int i = 0; i < Dim; ++i) {
       V t = zero;
@@ -510,8 +580,12 @@ using SolidRatesView =
 template <kernels::Real T, int Dim>
 using SolidMomentumView =
     kernels::View<T, Dim, In<fld::Position>, In<fld::Velocity>, In<fld::Mass>, In<fld::Density>,
-                  In<fld::Pressure>, In<fld::StressTerm>, In<fld::ArtificialStress>,
-                  In<fld::PhaseTag>, Out<fld::Acceleration>>;
+                  In<fld::StressTerm>, In<fld::ArtificialStress>, In<fld::PhaseTag>,
+                  Out<fld::Acceleration>>;
+template <kernels::Real T, int Dim>
+using SolidWallStressView =
+    kernels::View<T, Dim, In<fld::Position>, In<fld::Density>, In<fld::Pressure>, In<fld::Stress>,
+                  In<fld::PhaseTag>, Out<fld::StressTerm>>;
 
 /// L and drho/dt of the solid particles of `block`.
 template <kernels::Real T, int Dim>
@@ -525,8 +599,15 @@ template <kernels::Real T, int Dim>
 void solid_momentum(const kernels::CellList<T, Dim>& cells,
                     const kernels::SmoothingKernel<T, Dim>& kernel,
                     const SolidMomentumView<T, Dim>& view, const SolidParams& solid, T dx,
-                    double wall_rest_density, const std::type_identity_t<std::array<T, Dim>>& g,
-                    kernels::Backend backend, CellBlock block);
+                    double wall_rest_density, kernels::Backend backend, CellBlock block);
+
+/// The stress term A_w of the wall particles of `block` (SolidWallStress).
+template <kernels::Real T, int Dim>
+void solid_wall_stress(const kernels::CellList<T, Dim>& cells,
+                       const kernels::SmoothingKernel<T, Dim>& kernel,
+                       const SolidWallStressView<T, Dim>& view, double rho0,
+                       const std::type_identity_t<std::array<T, Dim>>& g, kernels::Backend backend,
+                       CellBlock block);
 
 template <kernels::Real T, int Dim>
 struct SolidRatesStage {
@@ -550,14 +631,27 @@ struct SolidMomentumStage {
   SolidParams solid;
   T dx = 0;
   double wall_rest_density = 1000;
+  kernels::Backend backend = kernels::Backend::simd;
+  template <class Cells>
+  void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
+    solid_momentum(cells, kernel, v, solid, dx, wall_rest_density, backend, block);
+  }
+};
+
+template <kernels::Real T, int Dim>
+struct SolidWallStressStage {
+  using view_type = SolidWallStressView<T, Dim>;
+  static constexpr const char* name = "solid_wall_stress";
+  kernels::SmoothingKernel<T, Dim> kernel;
+  double rho0 = 1000; ///< the solid's rest density: A_w = sigma_w / rho0^2
   std::array<T, Dim> g{};
-  double ramp_time = 0; ///< the body force's ramp, for the wall's hydrostatic term
+  double ramp_time = 0; ///< the body force's ramp, for the hydrostatic term
   kernels::Backend backend = kernels::Backend::simd;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
     const auto g_now = BodyForce<T, Dim>{g, ramp_time}.at(info.time + info.dt);
-    solid_momentum(cells, kernel, v, solid, dx, wall_rest_density, g_now, backend, block);
+    solid_wall_stress(cells, kernel, v, rho0, g_now, backend, block);
   }
 };
 
