@@ -223,7 +223,7 @@ struct SolidRates {
     // the fluid, and carry the solid's extrapolated stress (SolidWallStress): there L and the
     // divergence stay plain (C = I). The correction next to walls was tried and is unstable:
     // a block resting on a wall blows up after 0.6 s (docs/solid.md).
-    std::array<T, Dim* Dim> inv = identity;
+    auto inv = identity;
     const bool near_wall = s[2 * Dim * Dim + 2] > T(0);
     if (correct_gradient && !near_wall)
       invert(s.data() + Dim * Dim + 1, inv);
@@ -368,6 +368,8 @@ struct SolidStressTerm {
 /// over the solid neighbours b, stored as its stress term A_w = sigma_w / rho0^2 (C_w = I), so
 /// that the solid's momentum sums walls as it sums solid neighbours. Walls with no solid
 /// neighbour get A_w = 0. The wall is bonded: it passes tension and shear as well as pressure.
+/// The hydrostatic term takes g only: a moving wall's own acceleration (Adami's a_w) is left
+/// out, as no case moves a wall under a solid.
 template <kernels::Real T, int Dim>
 struct SolidWallStress {
   static constexpr int in_plane = Dim == 3 ? 6 : 3;
