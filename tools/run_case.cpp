@@ -548,9 +548,18 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
     st.steps_since_rebuild = k.count("steps_since_rebuild");
     st.rebuilds = k.count("rebuilds");
     vv.resume(st);
-    next_out = k.real("next_output");
-    next_mon = k.real("next_monitor");
-    next_chk = k.real("next_checkpoint");
+    // output.* may differ from the run being continued: an interval that changed (or a
+    // checkpoint interval the first run did not have) restarts on its own multiples after t.
+    // An unchanged interval keeps its stored time, so the continuation stays bit for bit.
+    const double t0 = st.time;
+    auto reschedule = [t0](double next, double every) {
+      if (!(every > 0) || (next > t0 * (1 + 1e-12) && next <= t0 + every * (1 + 1e-9)))
+        return next;
+      return (std::floor(t0 / every * (1 + 1e-12)) + 1) * every;
+    };
+    next_out = reschedule(k.real("next_output"), out_every);
+    next_mon = reschedule(k.real("next_monitor"), mon_every);
+    next_chk = reschedule(k.real("next_checkpoint"), chk_every);
     last_dt = k.real("last_dt");
     snapshots_before = k.count("snapshots");
     for (const auto& p : c.probes)

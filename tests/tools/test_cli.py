@@ -179,6 +179,15 @@ def main():
     with open(os.path.join(direct, "poiseuille.xdmf")) as fa, \
             open(os.path.join(split, "poiseuille.xdmf")) as fb:
         check(fa.read() == fb.read(), "the XDMF series continues as if never stopped")
+    # output.* may change on resume: a new snapshot and checkpoint interval (the first run had
+    # none) restart on their own multiples after T
+    resched = os.path.join(a.work, "resched")
+    run([exe, "run", case, "--out", resched, "--set", "run.end_time=0.045"])
+    r = run([exe, "run", case, "--out", resched, "--set", "run.end_time=0.09", "--set",
+             "output.every=0.02", "--set", "output.checkpoint_every=0.01", "--resume",
+             os.path.join(resched, "poiseuille_checkpoint.h5")])
+    check(r.returncode == 0 and "finished" in r.stdout,
+          "resume with new output and checkpoint intervals: " + (r.stderr.strip()[:160] or "ok"))
     # damaged, truncated and foreign checkpoints are refused
     data = bytearray(open(saved, "rb").read())
     flipped = os.path.join(a.work, "flipped.h5")
