@@ -172,7 +172,8 @@ TEST_CASE("cantilever period within 5 % of the thin-plate value: 24 across, h = 
 TEST_CASE("resolution study: cantilever (run by hand: --no-skip)" * doctest::skip()) {
   const int across = std::getenv("ACROSS") ? std::atoi(std::getenv("ACROSS")) : 8;
   const double v_f = std::getenv("VF") ? std::atof(std::getenv("VF")) : 0.01;
-  const double h_over_dx = std::getenv("HDX") ? std::atof(std::getenv("HDX")) : 1.5;
+  const double h_over_dx =
+      std::getenv("HDX") ? std::atof(std::getenv("HDX")) : kernels::default_h_over_dx;
   const double eps = std::getenv("EPS") ? std::atof(std::getenv("EPS")) : 0.3;
   const auto r =
       run_cantilever(across, v_f, !std::getenv("NOAS"), 2.3, !std::getenv("PLAIN"), h_over_dx, eps);
