@@ -726,9 +726,13 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
     return std::min(c.end_time, phase_start + c.phases[phase_index].duration);
   };
   auto stop_rule_holds = [&](const Monitored& m) {
-    if (c.phases.empty() || c.phases[phase_index].stop_when.empty() || vv.time() <= phase_start)
+    if (c.phases.empty() || c.phases[phase_index].stop_when.empty())
       return false;
     const auto& ph = c.phases[phase_index];
+    // A body at rest when the phase starts (the plate has just begun to move) would meet a
+    // "< X" rule at once; min_duration holds the rule back.
+    if (vv.time() <= phase_start + ph.min_duration)
+      return false;
     const double q = ph.stop_quantity == "kinetic_energy" ? m.kinetic_energy
                      : ph.stop_quantity == "max_speed"    ? m.max_speed
                                                           : m.biofilm_max_speed;

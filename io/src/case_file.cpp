@@ -41,8 +41,8 @@ const std::vector<std::string>& probe_keys() {
   return k;
 }
 const std::vector<std::string>& phase_keys() {
-  static const std::vector<std::string> k{"name", "duration", "stop_when", "walls",
-                                          "wall_velocity"};
+  static const std::vector<std::string> k{"name",         "duration", "stop_when",
+                                          "min_duration", "walls",    "wall_velocity"};
   return k;
 }
 const std::vector<std::string>& geometry_keys() {
@@ -679,6 +679,17 @@ Case parse_case(const std::string& text, const std::string& file,
         ph.stop_quantity = quantity;
         ph.stop_below = value;
       }
+      if (const auto* m = entry.get("min_duration")) {
+        ph.min_duration = r.number(*m, at + ".min_duration");
+        if (ph.stop_when.empty())
+          r.fail(m, at + ".min_duration",
+                 "holds back the stop rule, but this phase has no stop_when");
+        if (!(ph.min_duration >= 0))
+          r.fail(m, at + ".min_duration", "must be >= 0 s");
+        if (ph.duration > 0 && ph.min_duration >= ph.duration)
+          r.fail(m, at + ".min_duration",
+                 "must be shorter than the phase's duration, or the stop rule is never checked");
+      }
       if (i + 1 < ps->size() && ph.duration == 0 && ph.stop_when.empty())
         r.fail(&entry, at, "needs a duration or a stop_when, or the phases after it never start");
       const auto* walls = entry.get("walls");
@@ -873,7 +884,8 @@ std::string Case::describe() const {
   for (std::size_t i = 0; i < phases.size(); ++i) {
     const auto& p = phases[i];
     s << "phase[" << i << "] = \"" << p.name << "\", duration " << fmt_double(p.duration) << " s"
-      << (p.stop_when.empty() ? "" : ", stop when " + p.stop_when);
+      << (p.stop_when.empty() ? "" : ", stop when " + p.stop_when)
+      << (p.min_duration > 0 ? " after " + fmt_double(p.min_duration) + " s" : "");
     if (!p.walls.empty())
       s << ", walls \"" << p.walls << "\" at " << v(p.wall_velocity) << " m/s";
     s << "\n";

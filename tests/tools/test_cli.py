@@ -244,6 +244,13 @@ stop_when = "max_speed < 1e-9"
              "--set", "run.end_time=0.5", "--set", "output.monitor_every=0.005"])
     check(r.returncode == 0 and "t = 0.035 s" in r.stdout,
           "a stop rule that holds ends the run at the next monitor sample: " + r.stdout.strip()[:60])
+    open(phased, "w").write(stopper.replace('stop_when = "max_speed < 1.0"',
+                                            'stop_when = "max_speed < 1.0"\nmin_duration = 0.012'))
+    r = run([exe, "run", phased, "--out", os.path.join(a.work, "held"),
+             "--set", "run.end_time=0.5", "--set", "output.monitor_every=0.005"])
+    check(r.returncode == 0 and "t = 0.045 s" in r.stdout,
+          "min_duration holds the stop rule back: the first sample after 0.03 + 0.012 s ends "
+          "the run: " + r.stdout.strip()[:60])
     r = run([exe, "check", phased, "--set", 'phase.walls="nowhere"'])
     check(r.returncode == 2, "--set cannot reach into [[phase]] entries (exit 2)")
 

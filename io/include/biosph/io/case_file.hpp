@@ -52,7 +52,8 @@ struct RunPhase {
   std::string stop_when; ///< "" or "<kinetic_energy|max_speed> < value"
   std::string stop_quantity;
   double stop_below = 0;
-  std::string walls; ///< "" or the name of a walls geometry whose velocity is set
+  double min_duration = 0; ///< [s]; the stop rule is not checked before the phase is this old
+  std::string walls;       ///< "" or the name of a walls geometry whose velocity is set
   std::array<double, 3> wall_velocity{};
   int line = 0;
 };
