@@ -249,17 +249,22 @@ std::optional<Tip<Dim>> find_tip(const kernels::ParticleBuffer<T, Dim>& buf, con
   return tip;
 }
 
-/// Fluid density and solid reference pressure of the hydrostatic start the case asks for.
+/// Fluid density and solid reference pressure of the hydrostatic start the case asks for;
+/// returns the hydrostatic field when the solid's p_ref follows it.
 template <class T, int Dim>
-void set_hydrostatic_start(kernels::ParticleBuffer<T, Dim>& buf, const io::Case& c,
-                           const physics::FluidParams& fluid) {
+std::optional<physics::HydrostaticField<Dim>>
+set_hydrostatic_start(kernels::ParticleBuffer<T, Dim>& buf, const io::Case& c,
+                      const physics::FluidParams& fluid) {
   physics::HydrostaticStart<Dim> start;
   for (int a = 0; a < Dim; ++a)
     start.gravity[a] = c.gravity[a];
   start.dx = c.dx;
   start.fluid_density = c.initial_pressure == "hydrostatic";
   start.reference_pressure = c.reference_pressure == "hydrostatic";
-  physics::hydrostatic_start(buf, fluid, start);
+  const auto field = physics::hydrostatic_start(buf, fluid, start);
+  if (!start.reference_pressure)
+    return std::nullopt;
+  return field;
 }
 
 template <class T, int Dim>
@@ -448,7 +453,8 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
   std::unique_ptr<graph::ThreadLimit> limit;
   if (opt.threads > 0)
     limit = std::make_unique<graph::ThreadLimit>(opt.threads);
-  set_hydrostatic_start(buf, c, s.model.fluid);
+  s.solid.ambient_pressure = s.coupled.ambient_pressure =
+      set_hydrostatic_start(buf, c, s.model.fluid);
   const auto tip = find_tip(buf, c);
   graph::VelocityVerlet<T, Dim> vv(buf, cells, s.integrator_settings());
   s.install(vv);

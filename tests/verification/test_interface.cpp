@@ -139,18 +139,30 @@ TEST_CASE("fluid-solid box: without the viscous part of the interface force (the
 
 namespace {
 
+// How the block's reference pressure p_ref is set (MODEL.md sec. 6, physics/hydrostatic.hpp).
+enum class Prestress {
+  none,             // p_ref = 0
+  at_current_depth, // the fluid's hydrostatic pressure where the particle is now (biosph's)
+  tied_to_particles // the same, evaluated once at the start and carried by the particles
+};
+
 // Example 3.1's settle phase, coarse: a channel 300 um high and 300 um long (periodic in x)
 // between fixed walls, with a 48 x 150 um block of G = 1 Pa, rho_s = rho_f, anchored by three
 // prescribed layers in the bottom wall's place; gravity 9.81 on from the start, the fluid
 // started hydrostatic and the block pre-stressed with the same pressure (MODEL.md sec. 6).
+// With `anchored` false the block spans block_bottom..block_top and floats free.
 struct SettledBlock {
   ParticleBuffer<double, 2> buf;
   graph::CoupledModel<double, 2> model;
   GridSpec<double, 2> grid;
   std::vector<std::array<double, 2>> start; // by id
-  double dx, H = 3e-4, block_lo = 1.26e-4, block_hi = 1.74e-4, block_top = 1.5e-4;
-  explicit SettledBlock(double spacing, const char* reference)
+  double dx, H = 3e-4, block_lo = 1.26e-4, block_hi = 1.74e-4, block_bottom = 0, block_top = 1.5e-4;
+  SettledBlock(double spacing, Prestress prestress, bool anchored = true)
       : dx(spacing) {
+    if (!anchored) { // a square block, centred in the channel
+      block_bottom = 0.5 * H - 0.5 * (block_hi - block_lo);
+      block_top = 0.5 * H + 0.5 * (block_hi - block_lo);
+    }
     model.fluid.rho0 = 1000;
     model.fluid.dynamic_viscosity = 1.002e-3;
     model.fluid.sound_speed = physics::sound_speed_for(1e-3, 9.81, H);
@@ -164,10 +176,14 @@ struct SettledBlock {
     grid.periodic = {true, false};
     grid.cutoff = model.cutoff();
     physics::ParticleSet<double, 2> set;
-    set.add_box({block_lo, 0}, {block_hi, block_top}, dx, Phase::biofilm, 1000);
-    set.add_box({block_lo, -3 * dx}, {block_hi, 0}, dx, Phase::biofilm, 1000, {}, flag::prescribed);
+    set.add_box({block_lo, block_bottom}, {block_hi, block_top}, dx, Phase::biofilm, 1000);
+    if (anchored)
+      set.add_box({block_lo, -3 * dx}, {block_hi, 0}, dx, Phase::biofilm, 1000, {},
+                  flag::prescribed);
     auto in_block = [&](const std::array<double, 2>& x) {
-      return x[0] > block_lo && x[0] < block_hi && x[1] < block_top;
+      // an anchored block's root takes the bottom wall's place
+      return x[0] > block_lo && x[0] < block_hi && x[1] < block_top &&
+             (anchored || x[1] > block_bottom);
     };
     const std::size_t solids = set.size();
     set.add_box({0, 0}, {3e-4, H}, dx, Phase::fluid, 1000);
@@ -178,8 +194,11 @@ struct SettledBlock {
     hs.gravity = {0, -9.81};
     hs.dx = dx;
     hs.fluid_density = true;
-    hs.reference_pressure = std::string(reference) == "hydrostatic";
-    physics::hydrostatic_start(buf, model.fluid, hs);
+    hs.reference_pressure = prestress != Prestress::none;
+    const auto field = physics::hydrostatic_start(buf, model.fluid, hs);
+    REQUIRE(field);
+    if (prestress == Prestress::at_current_depth)
+      model.ambient_pressure = field;
     start.resize(buf.size());
     for (std::size_t i = 0; i < buf.size(); ++i)
       start[buf.span<field::Id>()[i]] = {buf.span<field::Position>(0)[i],
@@ -206,7 +225,7 @@ struct SettledBlock {
 TEST_CASE("a pre-stressed block as dense as the fluid settles in a channel at rest (example 3.1's "
           "settle phase, 6 um): it keeps its shape, no fluid enters it, the pressure is "
           "hydrostatic") {
-  SettledBlock s(6e-6, "hydrostatic");
+  SettledBlock s(6e-6, Prestress::at_current_depth);
   auto& buf = s.buf;
   CellList<double, 2> cells(s.grid);
   graph::VelocityVerlet<double, 2> vv(buf, cells, s.model.integrator_settings());
@@ -249,7 +268,7 @@ TEST_CASE("a pre-stressed block as dense as the fluid settles in a channel at re
 }
 
 TEST_CASE("without the pre-stress the same block is crushed by the water above it") {
-  SettledBlock s(6e-6, "none");
+  SettledBlock s(6e-6, Prestress::none);
   CellList<double, 2> cells(s.grid);
   graph::VelocityVerlet<double, 2> vv(s.buf, cells, s.model.integrator_settings());
   s.model.install(vv, s.grid);
@@ -260,6 +279,50 @@ TEST_CASE("without the pre-stress the same block is crushed by the water above i
   const double moved = s.block_displacement().first;
   MESSAGE("after 5 ms: block particles moved up to " << moved / s.dx << " dx");
   CHECK(moved > 0.5 * s.dx);
+}
+
+namespace {
+
+/// Turns a free square block a quarter over about its centre after the hydrostatic start (the
+/// square block's lattice maps onto itself), runs 5 ms at rest and returns the block's largest
+/// displacement from its turned position, in dx.
+double turned_block_moves(Prestress prestress) {
+  SettledBlock s(6e-6, prestress, false);
+  const double cx = 0.5 * (s.block_lo + s.block_hi), cy = 0.5 * (s.block_bottom + s.block_top);
+  auto x = s.buf.span<field::Position>(0), y = s.buf.span<field::Position>(1);
+  for (std::size_t i = 0; i < s.buf.size(); ++i)
+    if (s.buf.span<field::PhaseTag>()[i] == std::uint8_t(Phase::biofilm)) {
+      const double u = x[i] - cx, w = y[i] - cy;
+      x[i] = cx - w;
+      y[i] = cy + u;
+      s.start[s.buf.span<field::Id>()[i]] = {x[i], y[i]};
+    }
+  CellList<double, 2> cells(s.grid);
+  graph::VelocityVerlet<double, 2> vv(s.buf, cells, s.model.integrator_settings());
+  s.model.install(vv, s.grid);
+  vv.initialise();
+  const double dt = vv.suggest_dt(s.model.time_step_rule());
+  while (vv.time() < 5e-3)
+    vv.step(dt);
+  return s.block_displacement().first / s.dx;
+}
+
+} // namespace
+
+TEST_CASE("a free block as dense as the fluid, turned a quarter over after the hydrostatic "
+          "start, stays in balance: p_ref is the hydrostatic pressure at the current depth") {
+  // Turned over, each particle sits where another started: p_ref taken at the current depth is
+  // unchanged, so the block stays at rest. Carried by the particles, p_ref now grows across
+  // the block (by rho g W = 0.47 Pa against G = 1 Pa), its gradient is sideways, and nothing
+  // balances it until the block has squeezed itself to take it up with K (rho/rho0 - 1):
+  // measured 0.007 dx against 0.11 dx, so the bounds lie between the two with room each side.
+  const double following = turned_block_moves(Prestress::at_current_depth);
+  const double tied = turned_block_moves(Prestress::tied_to_particles);
+  MESSAGE("after 5 ms the turned block moved up to "
+          << following << " dx with p_ref at the current depth, " << tied
+          << " dx with p_ref tied to it");
+  CHECK(following < 0.025);
+  CHECK(tied > 0.075);
 }
 
 TEST_CASE("solid.interface_acceleration = false drops the solid's own acceleration from its p_w "

@@ -20,6 +20,7 @@ struct CoupledModel : Discretisation<T, Dim> {
   physics::FluidParams fluid;
   physics::SolidParams solid;
   bool viscous_coupling = true; ///< MODEL.md sec. 7: the fluid's shear acts on the solid
+  std::optional<physics::HydrostaticField<Dim>> ambient_pressure; ///< as SolidModel's
 
   FluidModel<T, Dim> fluid_model() const {
     FluidModel<T, Dim> m;
@@ -33,6 +34,7 @@ struct CoupledModel : Discretisation<T, Dim> {
     SolidModel<T, Dim> m;
     static_cast<Discretisation<T, Dim>&>(m) = *this;
     m.solid = solid;
+    m.ambient_pressure = ambient_pressure;
     m.wall_rest_density = fluid.rho0; // walls are made with the fluid's density
     return m;
   }

@@ -1,7 +1,8 @@
 #pragma once
 // The hypo-elastic solid (MODEL.md secs. 5, 6, 10) assembled on the velocity-Verlet integrator:
 //   rates (n+1/2):  L and drho/dt over solid neighbours (one pair pass), Jaumann dS/dt
-//   state (n+1):    P = p_ref + K (rho/rho0 - 1), then the artificial stress R (Eqs. 33, 34)
+//   state (n+1):    p_ref at the current position (when the fluid's hydrostatic field is set),
+//                   P = p_ref + K (rho/rho0 - 1), then the artificial stress R (Eqs. 33, 34)
 //   forces (n+1):   body force, then stress + artificial viscosity + artificial stress
 //                   momentum (solid-solid) and the mirrored-solid wall pressure, then a = 0 for
 //                   prescribed particles, then the guard
@@ -10,6 +11,7 @@
 #include "biosph/graph/discretisation.hpp"
 #include "biosph/graph/integrator.hpp"
 #include "biosph/physics/guard.hpp"
+#include "biosph/physics/hydrostatic.hpp"
 #include "biosph/physics/solid.hpp"
 #include "biosph/physics/time_step.hpp"
 
@@ -20,6 +22,9 @@ struct SolidModel : Discretisation<T, Dim> {
   physics::SolidParams solid;
   double wall_rest_density = 0; ///< density the wall masses were made with (0: solid rho0)
   bool with_guard = true;       ///< add the guard (off when another model adds it)
+  /// The fluid at rest's pressure, p_ref of every solid particle at its current position
+  /// (physics/hydrostatic.hpp); without it p_ref stays as the buffer holds it.
+  std::optional<physics::HydrostaticField<Dim>> ambient_pressure;
 
   double wall_density() const { return wall_rest_density > 0 ? wall_rest_density : solid.rho0; }
 
@@ -47,6 +52,8 @@ struct SolidModel : Discretisation<T, Dim> {
     const auto w = this->kernel();
     vv.add_rate_stage(physics::SolidRatesStage<T, Dim>{w, wall_density(), solid.correct_gradient});
     vv.add_rate_stage(physics::JaumannStressRate<T, Dim>{solid.shear_modulus(), solid.plane});
+    if (ambient_pressure)
+      vv.add_state_stage(physics::SolidAmbientPressure<T, Dim>{*ambient_pressure});
     vv.add_state_stage(
         physics::SolidEquationOfState<T, Dim>{solid.bulk_modulus(Dim), solid.rho0, this->g_ramp});
     vv.add_state_stage(physics::SolidWallStressStage<T, Dim>{w, solid.rho0, this->g, this->g_ramp});
