@@ -45,8 +45,8 @@ void fsi_step(benchmark::State& state, int threads) {
   set.remove_if([&](const auto& x) { return x[0] > lo && x[0] < hi && x[1] < top; }, solids);
   ParticleBuffer<double, 2> buf;
   set.write(buf);
-  physics::hydrostatic_start(buf, m.fluid,
-                             physics::HydrostaticStart<2>{{0, -9.81}, dx, true, true});
+  m.ambient_pressure = physics::hydrostatic_start(
+      buf, m.fluid, physics::HydrostaticStart<2>{{0, -9.81}, dx, true, true});
   GridSpec<double, 2> grid;
   grid.lower = {0, -5 * dx};
   grid.upper = {L, H + 5 * dx};
