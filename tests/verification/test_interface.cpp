@@ -204,6 +204,16 @@ struct SettledBlock {
       start[buf.span<field::Id>()[i]] = {buf.span<field::Position>(0)[i],
                                          buf.span<field::Position>(1)[i]};
   }
+  /// Runs the coupled model at its own step from t = 0 to t_end (the fluid at rest).
+  void run_for(double t_end) {
+    CellList<double, 2> cells(grid);
+    graph::VelocityVerlet<double, 2> vv(buf, cells, model.integrator_settings());
+    model.install(vv, grid);
+    vv.initialise();
+    const double dt = vv.suggest_dt(model.time_step_rule());
+    while (vv.time() < t_end)
+      vv.step(dt);
+  }
   /// Largest displacement of a block particle from its start, and of a prescribed one.
   std::pair<double, double> block_displacement() const {
     double free = 0, anchored = 0;
@@ -226,14 +236,8 @@ TEST_CASE("a pre-stressed block as dense as the fluid settles in a channel at re
           "settle phase, 6 um): it keeps its shape, no fluid enters it, the pressure is "
           "hydrostatic") {
   SettledBlock s(6e-6, Prestress::at_current_depth);
-  auto& buf = s.buf;
-  CellList<double, 2> cells(s.grid);
-  graph::VelocityVerlet<double, 2> vv(buf, cells, s.model.integrator_settings());
-  s.model.install(vv, s.grid);
-  vv.initialise();
-  const double dt = vv.suggest_dt(s.model.time_step_rule());
-  while (vv.time() < 5e-3)
-    vv.step(dt);
+  s.run_for(5e-3);
+  const auto& buf = s.buf;
   const auto [moved, anchored_moved] = s.block_displacement();
   const double rho_g_H = 1000 * 9.81 * s.H;
   // pressure against rho g (H - y): the fluid's on a vertical line at x = 30 um (far from the
@@ -269,13 +273,7 @@ TEST_CASE("a pre-stressed block as dense as the fluid settles in a channel at re
 
 TEST_CASE("without the pre-stress the same block is crushed by the water above it") {
   SettledBlock s(6e-6, Prestress::none);
-  CellList<double, 2> cells(s.grid);
-  graph::VelocityVerlet<double, 2> vv(s.buf, cells, s.model.integrator_settings());
-  s.model.install(vv, s.grid);
-  vv.initialise();
-  const double dt = vv.suggest_dt(s.model.time_step_rule());
-  while (vv.time() < 5e-3)
-    vv.step(dt);
+  s.run_for(5e-3);
   const double moved = s.block_displacement().first;
   MESSAGE("after 5 ms: block particles moved up to " << moved / s.dx << " dx");
   CHECK(moved > 0.5 * s.dx);
@@ -297,13 +295,7 @@ double turned_block_moves(Prestress prestress) {
       y[i] = cy + u;
       s.start[s.buf.span<field::Id>()[i]] = {x[i], y[i]};
     }
-  CellList<double, 2> cells(s.grid);
-  graph::VelocityVerlet<double, 2> vv(s.buf, cells, s.model.integrator_settings());
-  s.model.install(vv, s.grid);
-  vv.initialise();
-  const double dt = vv.suggest_dt(s.model.time_step_rule());
-  while (vv.time() < 5e-3)
-    vv.step(dt);
+  s.run_for(5e-3);
   return s.block_displacement().first / s.dx;
 }
 

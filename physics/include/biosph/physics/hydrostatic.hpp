@@ -34,15 +34,18 @@ struct HydrostaticField {
   double top = 0;                    ///< the free surface's (or lid's) height [m]
 
   template <class Position>
-  double at(const Position& x) const {
-    return std::max(0.0, rho * g() * (top - height(x)));
+  double at(const Position& x) const { // |g| (top - height) = |g| top + g . x
+    double p = g() * top;
+    for (int a = 0; a < Dim; ++a)
+      p += gravity[a] * double(x[a]);
+    return std::max(0.0, rho * p);
   }
   template <class Position>
   double height(const Position& x) const {
-    double h = 0;
+    double g_dot_x = 0;
     for (int a = 0; a < Dim; ++a)
-      h -= gravity[a] / g() * double(x[a]);
-    return h;
+      g_dot_x += gravity[a] * double(x[a]);
+    return -g_dot_x / g();
   }
   double g() const {
     double g2 = 0;
