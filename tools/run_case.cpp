@@ -250,7 +250,7 @@ std::optional<Tip<Dim>> find_tip(const kernels::ParticleBuffer<T, Dim>& buf, con
 }
 
 /// Fluid density and solid reference pressure of the hydrostatic start the case asks for;
-/// returns the hydrostatic field when the solid's p_ref follows it.
+/// returns the hydrostatic field (none without gravity or fluid).
 template <class T, int Dim>
 std::optional<physics::HydrostaticField<Dim>>
 set_hydrostatic_start(kernels::ParticleBuffer<T, Dim>& buf, const io::Case& c,
@@ -261,15 +261,24 @@ set_hydrostatic_start(kernels::ParticleBuffer<T, Dim>& buf, const io::Case& c,
   start.dx = c.dx;
   start.fluid_density = c.initial_pressure == "hydrostatic";
   start.reference_pressure = c.reference_pressure == "hydrostatic";
-  const auto field = physics::hydrostatic_start(buf, fluid, start);
-  if (!start.reference_pressure)
-    return std::nullopt;
-  return field;
+  return physics::hydrostatic_start(buf, fluid, start);
+}
+
+/// The pressure of particle i as the user reads it: the stored one plus what the hydrostatic
+/// split took off (physics/hydrostatic_field.hpp).
+template <class T, int Dim>
+double pressure_of(const kernels::ParticleBuffer<T, Dim>& buf, std::size_t i,
+                   const physics::PressureReference<Dim>& reference) {
+  std::array<double, Dim> x;
+  for (int a = 0; a < Dim; ++a)
+    x[a] = double(buf.template span<fld::Position>(a)[i]);
+  return double(buf.template span<fld::Pressure>()[i]) + reference.at(x);
 }
 
 template <class T, int Dim>
 std::vector<io::SnapshotField> snapshot_fields(const kernels::ParticleBuffer<T, Dim>& buf,
-                                               const std::vector<std::string>& names) {
+                                               const std::vector<std::string>& names,
+                                               const physics::PressureReference<Dim>& reference) {
   const std::size_t n = buf.size();
   std::vector<io::SnapshotField> out;
   auto vector_field = [&](auto tag, const char* name, const char* units) {
@@ -300,9 +309,12 @@ std::vector<io::SnapshotField> snapshot_fields(const kernels::ParticleBuffer<T, 
       scalar_field(fld::Mass{}, "mass", Dim == 2 ? "kg/m" : "kg");
     else if (name == "density")
       scalar_field(fld::Density{}, "density", "kg/m^3");
-    else if (name == "pressure")
-      scalar_field(fld::Pressure{}, "pressure", "Pa");
-    else if (name == "phase") {
+    else if (name == "pressure") {
+      io::SnapshotField f{"pressure", "Pa", 1, std::vector<double>(n), {}, {}, "Scalar"};
+      for (std::size_t i = 0; i < n; ++i)
+        f.data[i] = pressure_of(buf, i, reference);
+      out.push_back(std::move(f));
+    } else if (name == "phase") {
       io::SnapshotField f{"phase", "0 fluid, 1 biofilm, 2 wall, 3 detached", 1, {}, {}, {},
                           "Scalar"};
       const auto s = buf.template span<fld::PhaseTag>();
@@ -344,7 +356,8 @@ template <class T, int Dim>
 std::vector<double>
 probe_sample(const kernels::ParticleBuffer<T, Dim>& buf, const kernels::SmoothingKernel<T, Dim>& w,
              const kernels::GridSpec<T, Dim>& grid, const std::array<double, 3>& x,
-             const std::vector<std::string>& fields) {
+             const std::vector<std::string>& fields,
+             const physics::PressureReference<Dim>& reference) {
   std::vector<double> sums(1, 0.0);
   for (const auto& f : fields)
     sums.resize(sums.size() + (f == "velocity" ? Dim : 1), 0.0);
@@ -374,7 +387,7 @@ probe_sample(const kernels::ParticleBuffer<T, Dim>& buf, const kernels::Smoothin
         for (int d = 0; d < Dim; ++d)
           sums[k++] += vw * double(buf.template span<fld::Velocity>(d)[b]);
       else if (f == "pressure")
-        sums[k++] += vw * double(buf.template span<fld::Pressure>()[b]);
+        sums[k++] += vw * pressure_of(buf, b, reference);
       else
         sums[k++] += vw * double(rho[b]);
     }
@@ -453,12 +466,21 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
   std::unique_ptr<graph::ThreadLimit> limit;
   if (opt.threads > 0)
     limit = std::make_unique<graph::ThreadLimit>(opt.threads);
-  s.solid.ambient_pressure = s.coupled.ambient_pressure =
-      set_hydrostatic_start(buf, c, s.model.fluid);
+  const auto hydrostatic = set_hydrostatic_start(buf, c, s.model.fluid);
+  if (c.reference_pressure == "hydrostatic")
+    s.solid.ambient_pressure = s.coupled.ambient_pressure = hydrostatic;
+  if (c.hydrostatic_split)
+    s.model.hydrostatic_split = s.solid.hydrostatic_split = s.coupled.hydrostatic_split =
+        hydrostatic;
   const auto tip = find_tip(buf, c);
   graph::VelocityVerlet<T, Dim> vv(buf, cells, s.integrator_settings());
   s.install(vv);
   const auto rule = s.time_step_rule(c.time_step_safety);
+  // what the hydrostatic split takes off the stored pressures now, given back in the output
+  auto reference = [&] {
+    return physics::BodyForce<T, Dim>{{}, c.ramp_time, s.model.hydrostatic_split}.reference(
+        vv.time());
+  };
   if (opt.progress && s.has_solid)
     for (const auto& w : s.solid.solid.warnings(Dim))
       *opt.progress << "warning: " << w << "\n";
@@ -580,7 +602,7 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
 
   io::SnapshotSeries series(opt.output, c.name, c.describe());
   if (snapshots_before > 0)
-    series.adopt(std::size_t(snapshots_before), snapshot_fields(buf, c.output_fields));
+    series.adopt(std::size_t(snapshots_before), snapshot_fields(buf, c.output_fields, reference()));
   const auto monitor_path = opt.output / (c.name + "_monitor.csv");
   const bool append = !opt.resume.empty() && std::filesystem::exists(monitor_path);
   std::ofstream monitor(monitor_path, append ? std::ios::app : std::ios::trunc);
@@ -673,7 +695,7 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
         next += po.every;
       for (std::size_t i = 0; i < po.probe->points.size(); ++i) {
         const auto& x = po.probe->points[i];
-        const auto v = probe_sample(buf, kernel, s.grid, x, po.probe->fields);
+        const auto v = probe_sample(buf, kernel, s.grid, x, po.probe->fields, reference());
         po.csv << vv.time() << "," << i;
         for (int a = 0; a < Dim; ++a)
           po.csv << "," << x[a];
@@ -688,7 +710,8 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
     }
   };
   auto snapshot = [&] {
-    series.write(vv.time(), vv.steps(), buf.size(), snapshot_fields(buf, c.output_fields));
+    series.write(vv.time(), vv.steps(), buf.size(),
+                 snapshot_fields(buf, c.output_fields, reference()));
     last_snapshot = vv.time();
     snapshots_before = series.count();
   };

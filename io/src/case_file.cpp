@@ -29,7 +29,7 @@ const std::map<std::string, std::vector<std::string>>& schema() {
        {"density", "youngs_modulus", "shear_modulus", "poisson_ratio", "max_poisson_ratio", "plane",
         "alpha", "beta", "artificial_stress", "stress_epsilon", "stress_exponent",
         "correct_gradient", "reference_pressure", "viscous_coupling", "interface_acceleration"}},
-      {"forces", {"gravity", "body_force", "ramp_time"}},
+      {"forces", {"gravity", "body_force", "ramp_time", "hydrostatic_split"}},
       {"run", {"end_time", "time_step_safety", "skin", "max_steps"}},
       {"output", {"directory", "every", "fields", "monitor_every", "checkpoint_every"}},
   };
@@ -386,6 +386,8 @@ Case parse_case(const std::string& text, const std::string& file,
   num("forces", "ramp_time", c.ramp_time);
   if (c.ramp_time < 0)
     r.fail(get("forces", "ramp_time"), "forces.ramp_time", "must be >= 0 s");
+  if (const auto* n = get("forces", "hydrostatic_split"))
+    c.hydrostatic_split = r.boolean(*n, "forces.hydrostatic_split");
   // [[geometry]]
   if (const auto* g = root["geometry"].as_array()) {
     for (std::size_t i = 0; i < g->size(); ++i) {
@@ -518,6 +520,15 @@ Case parse_case(const std::string& text, const std::string& file,
       r.fail_missing("fluid.sound_speed",
                      "not given, and fluid.max_speed or fluid.depth with gravity is needed to "
                      "derive it (c0 = max(10 U, 10 sqrt(g H)), MODEL.md sec. 6)");
+  }
+  if (c.hydrostatic_split) {
+    double g = 0;
+    for (int a = 0; a < dim; ++a)
+      g += c.gravity[a] * c.gravity[a];
+    if (g == 0 || !c.has_fluid)
+      r.fail(get("forces", "hydrostatic_split"), "forces.hydrostatic_split",
+             std::string("splits off the fluid's hydrostatic pressure, but the case has no ") +
+                 (g == 0 ? "gravity (forces.gravity)" : "fluid"));
   }
 
   // [solid]
@@ -857,6 +868,7 @@ std::string Case::describe() const {
     << "forces.gravity = " << v(gravity) << " m/s^2\n"
     << "forces.body_force = " << v(body_force) << " m/s^2\n"
     << "forces.ramp_time = " << fmt_double(ramp_time) << " s\n"
+    << "forces.hydrostatic_split = " << (hydrostatic_split ? "true" : "false") << "\n"
     << "run.end_time = " << fmt_double(end_time) << " s\n"
     << "run.time_step_safety = " << fmt_double(time_step_safety) << "\n"
     << "run.skin = " << fmt_double(skin) << " dx\n"

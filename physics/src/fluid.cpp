@@ -79,7 +79,8 @@ template <kernels::Real T, int Dim>
 void wall_extrapolation(const kernels::CellList<T, Dim>& cells,
                         const kernels::SmoothingKernel<T, Dim>& kernel,
                         const WallView<T, Dim>& view, const FluidParams& fluid,
-                        const std::type_identity_t<std::array<T, Dim>>& g, kernels::Backend backend,
+                        const std::type_identity_t<std::array<T, Dim>>& g,
+                        const PressureReference<Dim>& reference, kernels::Backend backend,
                         CellBlock block) {
   fluid.validate();
   const WallSums<T, Dim> eval{view.template get<fld::Density>(),
@@ -91,7 +92,9 @@ void wall_extrapolation(const kernels::CellList<T, Dim>& cells,
                               view.template get_all<fld::MirrorVelocity>(),
                               view.template get_all<fld::Acceleration>(),
                               g,
-                              fluid};
+                              fluid,
+                              view.template get_all<fld::Position>(),
+                              reference};
   kernels::run_gather_pass<Arch>(cells, kernel, view, eval, backend, block);
 }
 
@@ -160,7 +163,8 @@ template void fluid_continuity(const kernels::CellList<double, 3>&,
 template void wall_extrapolation(const kernels::CellList<float, 2>&,
                                  const kernels::SmoothingKernel<float, 2>&,
                                  const WallView<float, 2>&, const FluidParams&,
-                                 const std::array<float, 2>&, kernels::Backend, CellBlock);
+                                 const std::array<float, 2>&, const PressureReference<2>&,
+                                 kernels::Backend, CellBlock);
 template void fluid_momentum(const kernels::CellList<float, 2>&,
                              const kernels::SmoothingKernel<float, 2>&,
                              const MomentumView<float, 2>&, const FluidParams&, kernels::Backend,
@@ -168,7 +172,8 @@ template void fluid_momentum(const kernels::CellList<float, 2>&,
 template void wall_extrapolation(const kernels::CellList<float, 3>&,
                                  const kernels::SmoothingKernel<float, 3>&,
                                  const WallView<float, 3>&, const FluidParams&,
-                                 const std::array<float, 3>&, kernels::Backend, CellBlock);
+                                 const std::array<float, 3>&, const PressureReference<3>&,
+                                 kernels::Backend, CellBlock);
 template void fluid_momentum(const kernels::CellList<float, 3>&,
                              const kernels::SmoothingKernel<float, 3>&,
                              const MomentumView<float, 3>&, const FluidParams&, kernels::Backend,
@@ -176,7 +181,8 @@ template void fluid_momentum(const kernels::CellList<float, 3>&,
 template void wall_extrapolation(const kernels::CellList<double, 2>&,
                                  const kernels::SmoothingKernel<double, 2>&,
                                  const WallView<double, 2>&, const FluidParams&,
-                                 const std::array<double, 2>&, kernels::Backend, CellBlock);
+                                 const std::array<double, 2>&, const PressureReference<2>&,
+                                 kernels::Backend, CellBlock);
 template void fluid_momentum(const kernels::CellList<double, 2>&,
                              const kernels::SmoothingKernel<double, 2>&,
                              const MomentumView<double, 2>&, const FluidParams&, kernels::Backend,
@@ -184,7 +190,8 @@ template void fluid_momentum(const kernels::CellList<double, 2>&,
 template void wall_extrapolation(const kernels::CellList<double, 3>&,
                                  const kernels::SmoothingKernel<double, 3>&,
                                  const WallView<double, 3>&, const FluidParams&,
-                                 const std::array<double, 3>&, kernels::Backend, CellBlock);
+                                 const std::array<double, 3>&, const PressureReference<3>&,
+                                 kernels::Backend, CellBlock);
 template void fluid_momentum(const kernels::CellList<double, 3>&,
                              const kernels::SmoothingKernel<double, 3>&,
                              const MomentumView<double, 3>&, const FluidParams&, kernels::Backend,

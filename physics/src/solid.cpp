@@ -92,7 +92,8 @@ template <kernels::Real T, int Dim>
 void solid_wall_stress(const kernels::CellList<T, Dim>& cells,
                        const kernels::SmoothingKernel<T, Dim>& kernel,
                        const SolidWallStressView<T, Dim>& view, double rho0,
-                       const std::type_identity_t<std::array<T, Dim>>& g, kernels::Backend backend,
+                       const std::type_identity_t<std::array<T, Dim>>& g,
+                       const PressureReference<Dim>& reference, kernels::Backend backend,
                        CellBlock block) {
   if (!(rho0 > 0))
     throw std::invalid_argument("solid wall stress: rest density must be > 0");
@@ -105,6 +106,9 @@ void solid_wall_stress(const kernels::CellList<T, Dim>& cells,
   eval.stress_term = view.template get_all<fld::StressTerm>();
   eval.g = g;
   eval.inv_rho0_sq = T(1 / (rho0 * rho0));
+  const auto g_h = reference.gravity();
+  for (int d = 0; d < Dim; ++d)
+    eval.split_weight[d] = T(reference.density() * g_h[d]);
   kernels::run_gather_pass<Arch>(cells, kernel, view, eval, backend, block);
 }
 
@@ -151,17 +155,21 @@ template void solid_momentum(const kernels::CellList<double, 3>&,
 template void solid_wall_stress(const kernels::CellList<float, 2>&,
                                 const kernels::SmoothingKernel<float, 2>&,
                                 const SolidWallStressView<float, 2>&, double,
-                                const std::array<float, 2>&, kernels::Backend, CellBlock);
+                                const std::array<float, 2>&, const PressureReference<2>&,
+                                kernels::Backend, CellBlock);
 template void solid_wall_stress(const kernels::CellList<float, 3>&,
                                 const kernels::SmoothingKernel<float, 3>&,
                                 const SolidWallStressView<float, 3>&, double,
-                                const std::array<float, 3>&, kernels::Backend, CellBlock);
+                                const std::array<float, 3>&, const PressureReference<3>&,
+                                kernels::Backend, CellBlock);
 template void solid_wall_stress(const kernels::CellList<double, 2>&,
                                 const kernels::SmoothingKernel<double, 2>&,
                                 const SolidWallStressView<double, 2>&, double,
-                                const std::array<double, 2>&, kernels::Backend, CellBlock);
+                                const std::array<double, 2>&, const PressureReference<2>&,
+                                kernels::Backend, CellBlock);
 template void solid_wall_stress(const kernels::CellList<double, 3>&,
                                 const kernels::SmoothingKernel<double, 3>&,
                                 const SolidWallStressView<double, 3>&, double,
-                                const std::array<double, 3>&, kernels::Backend, CellBlock);
+                                const std::array<double, 3>&, const PressureReference<3>&,
+                                kernels::Backend, CellBlock);
 } // namespace biosph::physics

@@ -62,6 +62,7 @@ interface_acceleration = false
 gravity = [0.0, -9.81, 0.5]
 body_force = [2e-4, 0.0, 0.0]
 ramp_time = 0.75
+hydrostatic_split = true
 
 [[geometry]]
 type = "box"
@@ -173,6 +174,7 @@ TEST_CASE("case file: every documented key is read into its value") {
   CHECK(c.gravity == std::array<double, 3>{0, -9.81, 0.5});
   CHECK(c.body_force == std::array<double, 3>{2e-4, 0, 0});
   CHECK(c.ramp_time == 0.75);
+  CHECK(c.hydrostatic_split);
   REQUIRE(c.geometry.size() == 2);
   CHECK(c.geometry[0].type == "box");
   CHECK(c.geometry[0].phase == "fluid");

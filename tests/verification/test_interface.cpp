@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -156,6 +157,7 @@ struct SettledBlock {
   graph::CoupledModel<double, 2> model;
   GridSpec<double, 2> grid;
   std::vector<std::array<double, 2>> start; // by id
+  std::optional<physics::HydrostaticField<2>> field;
   double dx, H = 3e-4, block_lo = 1.26e-4, block_hi = 1.74e-4, block_bottom = 0, block_top = 1.5e-4;
   SettledBlock(double spacing, Prestress prestress, bool anchored = true)
       : dx(spacing) {
@@ -195,7 +197,7 @@ struct SettledBlock {
     hs.dx = dx;
     hs.fluid_density = true;
     hs.reference_pressure = prestress != Prestress::none;
-    const auto field = physics::hydrostatic_start(buf, model.fluid, hs);
+    field = physics::hydrostatic_start(buf, model.fluid, hs);
     REQUIRE(field);
     if (prestress == Prestress::at_current_depth)
       model.ambient_pressure = field;
@@ -203,6 +205,20 @@ struct SettledBlock {
     for (std::size_t i = 0; i < buf.size(); ++i)
       start[buf.span<field::Id>()[i]] = {buf.span<field::Position>(0)[i],
                                          buf.span<field::Position>(1)[i]};
+  }
+  /// Largest |a| of the fluid and the free block particles at t = 0 (the forces of the start).
+  double largest_initial_acceleration() {
+    CellList<double, 2> cells(grid);
+    graph::VelocityVerlet<double, 2> vv(buf, cells, model.integrator_settings());
+    model.install(vv, grid);
+    vv.initialise();
+    double largest = 0;
+    for (std::size_t i = 0; i < buf.size(); ++i)
+      if (buf.span<field::PhaseTag>()[i] != std::uint8_t(Phase::wall) &&
+          !(buf.span<field::Flags>()[i] & flag::prescribed))
+        largest = std::max(largest, std::hypot(buf.span<field::Acceleration>(0)[i],
+                                               buf.span<field::Acceleration>(1)[i]));
+    return largest;
   }
   /// Runs the coupled model at its own step from t = 0 to t_end (the fluid at rest).
   void run_for(double t_end) {
@@ -317,6 +333,40 @@ TEST_CASE("a free block as dense as the fluid, turned a quarter over after the h
   CHECK(tied > 0.075);
 }
 
+TEST_CASE("the hydrostatic split: a jumbled fluid and block in the hydrostatic state feel no "
+          "force, and without the split they do") {
+  // Every fluid and free block particle is moved by up to 0.25 dx at random, then takes the
+  // hydrostatic density of where it now is (the block keeps rho_s = rho_f, p_ref at its depth).
+  // That state is in balance in the continuum. Under the split every stage carries
+  // p - p_h(x), which is zero at every particle, and what is left is the small body force
+  // g (1 - rho_f/rho) of the fluid's compression (rho/rho_f - 1 up to p_h/(c0^2 rho_f) = 1 %)
+  // and the matching p_w of the walls: |a| of order 0.01 g. A stage that forgot the split
+  // (the wall extrapolation, the wall density, either equation of state, the solid's wall
+  // stress, the body force) would leave p_h ~ 3 Pa unbalanced: |a| ~ p_h / (rho h) ~ 400 m/s^2.
+  // Without the split the SPH gradient of p_h itself errs on the jumbled lattice.
+  auto jumbled = [](bool split) {
+    SettledBlock s(6e-6, Prestress::at_current_depth);
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> u(-0.25 * s.dx, 0.25 * s.dx);
+    for (std::size_t i = 0; i < s.buf.size(); ++i)
+      if (s.buf.span<field::PhaseTag>()[i] != std::uint8_t(Phase::wall) &&
+          !(s.buf.span<field::Flags>()[i] & flag::prescribed))
+        for (int a = 0; a < 2; ++a)
+          s.buf.span<field::Position>(a)[i] += u(rng);
+    physics::HydrostaticStart<2> hs{{0, -9.81}, s.dx, true, true};
+    s.field = physics::hydrostatic_start(s.buf, s.model.fluid, hs);
+    s.model.ambient_pressure = s.field;
+    if (split)
+      s.model.hydrostatic_split = s.field;
+    return s.largest_initial_acceleration() / 9.81;
+  };
+  const double with_split = jumbled(true), without = jumbled(false);
+  MESSAGE("largest |a| / g of the jumbled hydrostatic state: " << with_split << " with the split, "
+                                                               << without << " without");
+  CHECK(with_split < 0.05);
+  CHECK(without > 1.0);
+}
+
 TEST_CASE("solid.interface_acceleration = false drops the solid's own acceleration from its p_w "
           "(Eq. 28), and only that") {
   Box box(true);
@@ -334,8 +384,8 @@ TEST_CASE("solid.interface_acceleration = false drops the solid's own accelerati
     auto fluid = box.model.fluid;
     fluid.interface_solids = true;
     fluid.interface_acceleration = with_a;
-    const physics::WallExtrapolationStage<double, 2> stage{box.model.kernel(), fluid, box.model.g,
-                                                           0};
+    const physics::WallExtrapolationStage<double, 2> stage{
+        box.model.kernel(), fluid, box.model.g, 0, std::nullopt, kernels::Backend::simd};
     stage(physics::make_view<physics::WallView<double, 2>>(buf), cells,
           physics::CellBlock{0, cells.cell_count()}, physics::StepInfo{vv.time(), dt, 0});
     const auto p = buf.span<field::InterfacePressure>();

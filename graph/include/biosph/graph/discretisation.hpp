@@ -6,6 +6,7 @@
 #include "biosph/kernels/smoothing_kernel.hpp"
 
 #include <array>
+#include <optional>
 
 namespace biosph::graph {
 
@@ -19,6 +20,9 @@ struct Discretisation {
   std::array<T, Dim> g{}; ///< gravity + driving force [m/s^2]
   double g_ramp = 0;      ///< ramp g in over this time [s]
   T skin = 0;             ///< re-sort distance [m]
+  /// The hydrostatic split (physics/hydrostatic_field.hpp): when set, every pressure the sums
+  /// carry is p - p_h(x) and the body force is g - (rho_f / rho) g_gravity.
+  std::optional<physics::HydrostaticField<Dim>> hydrostatic_split;
 
   kernels::SmoothingKernel<T, Dim> kernel() const {
     return kernels::SmoothingKernel<T, Dim>::from_spacing(dx, h_over_dx, kernel_shape);
@@ -32,6 +36,7 @@ struct Discretisation {
     s.skin = skin;
     s.body_force = g;
     s.body_force_ramp = g_ramp;
+    s.hydrostatic_split = hydrostatic_split;
     return s;
   }
 };

@@ -3,6 +3,7 @@
 // velocity-Verlet integrator:
 //   rates (n+1/2):  continuity (Eq. 12), walls included with their own velocity v_s
 //   state (n+1):    Tait equation of state (Eq. 23), then wall p, v_w (Eqs. 25-28), then rho_w
+//                   (each less p_h(x) under the hydrostatic split, physics/hydrostatic_field.hpp)
 //   forces (n+1):   body force (gravity, driving force, optional ramp), then pressure +
 //                   Morris viscous momentum (sec. 5/6), then the guard
 // Viscosity: the Morris, Fox & Zhu (1997) term for all pairs (default), or the stress form of
@@ -45,10 +46,12 @@ struct FluidModel : Discretisation<T, Dim> {
       throw std::invalid_argument("fluid model: dx must be > 0");
     const auto w = this->kernel();
     vv.add_rate_stage(physics::FluidContinuityStage<T, Dim>{w, fluid});
-    vv.add_state_stage(physics::TaitEquationOfState<T, Dim>{fluid});
+    const auto& split = this->hydrostatic_split;
+    vv.add_state_stage(physics::TaitEquationOfState<T, Dim>{fluid, split, this->g_ramp});
     vv.add_state_stage(physics::MirrorFluidVelocity<T, Dim>{});
-    vv.add_state_stage(physics::WallExtrapolationStage<T, Dim>{w, fluid, this->g, this->g_ramp});
-    vv.add_state_stage(physics::WallDensity<T, Dim>{fluid});
+    vv.add_state_stage(
+        physics::WallExtrapolationStage<T, Dim>{w, fluid, this->g, this->g_ramp, split});
+    vv.add_state_stage(physics::WallDensity<T, Dim>{fluid, split, this->g_ramp});
     if (fluid.viscous_form == physics::ViscousForm::stress) {
       vv.add_state_stage(physics::FluidVelocityGradientStage<T, Dim>{w}); // needs v_w of walls
       vv.add_state_stage(physics::NewtonianStress<T, Dim>{fluid});

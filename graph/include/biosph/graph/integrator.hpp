@@ -24,6 +24,7 @@
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -41,9 +42,12 @@ class VelocityVerlet {
     std::uint64_t rebuild_every = 0; ///< also re-sort every N steps (0: by the skin only)
     std::array<T, Dim> body_force{}; ///< gravity plus a uniform driving force [m/s^2]
     double body_force_ramp = 0;      ///< ramp g in over this time [s] (0: no ramp)
-    bool update_density = true;      ///< rho += dt drho/dt
-    bool update_stress = false;      ///< S += dt dS/dt
-    bool update_nutrient = false;    ///< C += dt dC/dt
+    /// The hydrostatic split's p_h (physics/hydrostatic_field.hpp): the body force loses the
+    /// weight it carries, a = g - (rho_f / rho) g_gravity.
+    std::optional<physics::HydrostaticField<Dim>> hydrostatic_split;
+    bool update_density = true;   ///< rho += dt drho/dt
+    bool update_stress = false;   ///< S += dt dS/dt
+    bool update_nutrient = false; ///< C += dt dC/dt
     std::size_t cell_grain = default_cell_grain;
   };
 
@@ -123,7 +127,8 @@ class VelocityVerlet {
       mid_.add(physics::HalfDrift<T, Dim>{});
       for (auto& add : state_stages_)
         add(forces_);
-      forces_.add(physics::BodyForce<T, Dim>{settings_.body_force, settings_.body_force_ramp});
+      forces_.add(physics::BodyForce<T, Dim>{settings_.body_force, settings_.body_force_ramp,
+                                             settings_.hydrostatic_split});
       for (auto& add : force_stages_)
         add(forces_);
       kick_.add(physics::HalfKick<T, Dim>{});

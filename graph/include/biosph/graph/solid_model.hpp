@@ -54,9 +54,11 @@ struct SolidModel : Discretisation<T, Dim> {
     vv.add_rate_stage(physics::JaumannStressRate<T, Dim>{solid.shear_modulus(), solid.plane});
     if (ambient_pressure)
       vv.add_state_stage(physics::SolidAmbientPressure<T, Dim>{*ambient_pressure});
+    const auto& split = this->hydrostatic_split;
+    vv.add_state_stage(physics::SolidEquationOfState<T, Dim>{solid.bulk_modulus(Dim), solid.rho0,
+                                                             this->g_ramp, split});
     vv.add_state_stage(
-        physics::SolidEquationOfState<T, Dim>{solid.bulk_modulus(Dim), solid.rho0, this->g_ramp});
-    vv.add_state_stage(physics::SolidWallStressStage<T, Dim>{w, solid.rho0, this->g, this->g_ramp});
+        physics::SolidWallStressStage<T, Dim>{w, solid.rho0, this->g, this->g_ramp, split});
     vv.add_state_stage(physics::SolidStressTerm<T, Dim>{solid.correct_gradient});
     if (solid.artificial_stress)
       vv.add_state_stage(physics::ArtificialStressStage<T, Dim>{solid.stress_epsilon});

@@ -105,6 +105,9 @@ struct Case {
   std::array<double, 3> gravity{};    ///< [m/s^2]
   std::array<double, 3> body_force{}; ///< driving acceleration [m/s^2]
   double ramp_time = 0;               ///< body force ramp [s]
+  /// The sums carry p - rho_f |g| (top - height) and the body force loses the weight that
+  /// pressure carries (docs/fsi.md, "The hydrostatic split"); needs gravity and a fluid.
+  bool hydrostatic_split = false;
 
   std::vector<GeometryItem> geometry;
   std::vector<Probe> probes;

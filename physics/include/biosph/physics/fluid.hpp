@@ -21,11 +21,13 @@
 #include "biosph/kernels/operators.hpp"
 #include "biosph/kernels/particle_buffer.hpp"
 #include "biosph/kernels/smoothing_kernel.hpp"
+#include "biosph/physics/hydrostatic_field.hpp"
 #include "biosph/physics/integrator_stages.hpp"
 #include "biosph/physics/stage.hpp"
 
 #include <array>
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -87,51 +89,66 @@ V tait_pressure(const V& rho, const FluidParams& fluid) {
   return V(S(fluid.b())) * (xg - V(S(1)));
 }
 
-/// Pressure from density for fluid particles (Eq. 23); other phases are left alone.
+/// Pressure from density for fluid particles (Eq. 23), less f p_h(x) under the hydrostatic
+/// split; other phases are left alone.
 template <kernels::Real T, int Dim>
 struct TaitEquationOfState {
-  using view_type = kernels::View<T, Dim, In<fld::Density>, In<fld::PhaseTag>, Out<fld::Pressure>>;
+  using view_type = kernels::View<T, Dim, In<fld::Position>, In<fld::Density>, In<fld::PhaseTag>,
+                                  Out<fld::Pressure>>;
   static constexpr const char* name = "equation_of_state";
   FluidParams fluid;
+  std::optional<HydrostaticField<Dim>> split;
+  double ramp_time = 0; ///< the body force's ramp [s]
   template <class Cells>
-  void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
+  void operator()(const view_type& v, const Cells& cells, CellBlock block,
+                  const StepInfo& info) const {
     const auto [first, last] = particle_range(cells, block);
     const T* rho = v.template get<fld::Density>();
     const std::uint8_t* phase = v.template get<fld::PhaseTag>();
+    const auto x = v.template get_all<fld::Position>();
+    const auto reference = BodyForce<T, Dim>{{}, ramp_time, split}.reference(info.time + info.dt);
     T* p = v.template get<fld::Pressure>();
     for (std::size_t i = first; i < last; ++i)
       if (phase[i] == std::uint8_t(kernels::Phase::fluid) ||
           phase[i] == std::uint8_t(kernels::Phase::detached))
-        p[i] = tait_pressure(rho[i], fluid);
+        p[i] = split ? T(double(tait_pressure(rho[i], fluid)) - reference.at(position_of(x, i)))
+                     : tait_pressure(rho[i], fluid);
   }
 };
 
 /// rho_w from p_w by the inverse Tait law, argument clamped > 0 (MODEL.md sec. 7), for wall
 /// particles; runs after the wall extrapolation so that the pair stage never writes a field it
-/// reads.
+/// reads. Under the hydrostatic split p_w is stored less f p_h(x), which comes back here.
 template <kernels::Real T, int Dim>
 struct WallDensity {
-  using view_type = kernels::View<T, Dim, In<fld::Pressure>, In<fld::InterfacePressure>,
-                                  In<fld::PhaseTag>, Out<fld::Density>, Out<fld::InterfaceDensity>>;
+  using view_type =
+      kernels::View<T, Dim, In<fld::Position>, In<fld::Pressure>, In<fld::InterfacePressure>,
+                    In<fld::PhaseTag>, Out<fld::Density>, Out<fld::InterfaceDensity>>;
   static constexpr const char* name = "wall_density";
   FluidParams fluid;
+  std::optional<HydrostaticField<Dim>> split;
+  double ramp_time = 0; ///< the body force's ramp [s]
   template <class Cells>
-  void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
+  void operator()(const view_type& v, const Cells& cells, CellBlock block,
+                  const StepInfo& info) const {
     const auto [first, last] = particle_range(cells, block);
+    const auto x = v.template get_all<fld::Position>();
+    const auto reference = BodyForce<T, Dim>{{}, ramp_time, split}.reference(info.time + info.dt);
     const T* p = v.template get<fld::Pressure>();
     const T* p_interface = v.template get<fld::InterfacePressure>();
     const std::uint8_t* phase = v.template get<fld::PhaseTag>();
     T* rho = v.template get<fld::Density>();
     T* rho_interface = v.template get<fld::InterfaceDensity>();
     const double b = fluid.b(), inv_gamma = 1 / fluid.gamma;
-    auto inverse_tait = [&](T pw) {
-      return T(fluid.rho0 * std::pow(std::max(1 + double(pw) / b, 1e-6), inv_gamma));
+    auto inverse_tait = [&](T pw, std::size_t i) {
+      const double p_full = double(pw) + (split ? reference.at(position_of(x, i)) : 0.0);
+      return T(fluid.rho0 * std::pow(std::max(1 + p_full / b, 1e-6), inv_gamma));
     };
     for (std::size_t i = first; i < last; ++i) {
       if (phase[i] == std::uint8_t(kernels::Phase::wall))
-        rho[i] = inverse_tait(p[i]);
+        rho[i] = inverse_tait(p[i], i);
       else if (fluid.interface_solids && phase[i] == std::uint8_t(kernels::Phase::biofilm))
-        rho_interface[i] = inverse_tait(p_interface[i]);
+        rho_interface[i] = inverse_tait(p_interface[i], i);
     }
   }
 };
@@ -227,7 +244,9 @@ std::array<V, Dim> fluid_pair_acceleration(const kernels::Pair<V, Dim>& p, const
 /// Eq. 28 / 25 sums of a wall particle over its fluid neighbours. It writes only the wall's
 /// Pressure and MirrorVelocity and reads neither: a fluid neighbour's pressure comes from its
 /// density through the Tait law, so blocks on other threads never read what this one writes.
-/// WallDensity then sets rho_w from p_w.
+/// WallDensity then sets rho_w from p_w. Under the hydrostatic split p_w is stored less
+/// f p_h(x_w): since p_h is linear, that is Eq. 28 over p' = p - f p_h with (rho_f - rho_h) g
+/// in place of rho_f g.
 template <kernels::Real T, int Dim>
 struct WallSums {
   static constexpr int terms = 2 + 2 * Dim; // sum W, sum p W, sum rho r W (Dim), sum v W (Dim)
@@ -243,6 +262,8 @@ struct WallSums {
   std::array<const T*, Dim> wall_acceleration; ///< a_w; a solid's own (lagged) acceleration
   std::array<T, Dim> g;
   FluidParams fluid;
+  std::array<const T*, Dim> position;
+  PressureReference<Dim> reference; ///< the hydrostatic split's, at this step
 
   /// Walls, and with interface_solids every solid particle: those with a fluid neighbour are
   /// the interface (MODEL.md sec. 7), found afresh in every step.
@@ -284,7 +305,7 @@ struct WallSums {
       flags[a] = std::uint8_t((flags[a] & ~kernels::flag::fluid_interface) |
                               (s[0] > T(0) ? kernels::flag::fluid_interface : 0));
     if (!(s[0] > T(0))) { // no fluid neighbour: p_w = 0 (so rho_w = rho0), v_w = v_s
-      out[a] = 0;
+      out[a] = T(-reference.at(position_of(position, a)));
       for (int d = 0; d < Dim; ++d)
         mirror_velocity[d][a] = velocity[d][a];
       return;
@@ -293,7 +314,7 @@ struct WallSums {
     const bool use_a = wall || fluid.interface_acceleration;
     for (int d = 0; d < Dim; ++d)
       p += (double(g[d]) - (use_a ? double(wall_acceleration[d][a]) : 0.0)) * double(s[2 + d]);
-    out[a] = T(p / double(s[0]));
+    out[a] = T(p / double(s[0]) - reference.at(position_of(position, a)));
     for (int d = 0; d < Dim; ++d)
       mirror_velocity[d][a] = T(2 * double(velocity[d][a]) - double(s[2 + Dim + d]) / double(s[0]));
   }
@@ -544,7 +565,8 @@ template <kernels::Real T, int Dim>
 void wall_extrapolation(const kernels::CellList<T, Dim>& cells,
                         const kernels::SmoothingKernel<T, Dim>& kernel,
                         const WallView<T, Dim>& view, const FluidParams& fluid,
-                        const std::type_identity_t<std::array<T, Dim>>& g, kernels::Backend backend,
+                        const std::type_identity_t<std::array<T, Dim>>& g,
+                        const PressureReference<Dim>& reference, kernels::Backend backend,
                         CellBlock block);
 /// Adds the pressure and viscous accelerations to the fluid particles of `block`.
 template <kernels::Real T, int Dim>
@@ -599,12 +621,14 @@ struct WallExtrapolationStage {
   FluidParams fluid;
   std::array<T, Dim> g{};
   double ramp_time = 0; ///< the same ramp as the body force
+  std::optional<HydrostaticField<Dim>> split;
   kernels::Backend backend = kernels::Backend::simd;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
-    const auto g_now = BodyForce<T, Dim>{g, ramp_time}.at(info.time + info.dt);
-    wall_extrapolation(cells, kernel, v, fluid, g_now, backend, block);
+    const BodyForce<T, Dim> force{g, ramp_time, split};
+    const double t = info.time + info.dt;
+    wall_extrapolation(cells, kernel, v, fluid, force.at(t), force.reference(t), backend, block);
   }
 };
 

@@ -15,6 +15,7 @@
 
 #include "biosph/kernels/particle_buffer.hpp"
 #include "biosph/physics/fluid.hpp"
+#include "biosph/physics/hydrostatic_field.hpp"
 #include "biosph/physics/stage.hpp"
 
 #include <algorithm>
@@ -24,36 +25,6 @@
 #include <optional>
 
 namespace biosph::physics {
-
-/// The pressure of the fluid at rest: p(x) = rho |g| (top - height(x)), height along -g, and
-/// 0 above top.
-template <int Dim>
-struct HydrostaticField {
-  std::array<double, Dim> gravity{}; ///< [m/s^2], not zero
-  double rho = 0;                    ///< the fluid's rest density [kg/m^3]
-  double top = 0;                    ///< the free surface's (or lid's) height [m]
-
-  template <class Position>
-  double at(const Position& x) const { // |g| (top - height) = |g| top + g . x
-    double p = g() * top;
-    for (int a = 0; a < Dim; ++a)
-      p += gravity[a] * double(x[a]);
-    return std::max(0.0, rho * p);
-  }
-  template <class Position>
-  double height(const Position& x) const {
-    double g_dot_x = 0;
-    for (int a = 0; a < Dim; ++a)
-      g_dot_x += gravity[a] * double(x[a]);
-    return -g_dot_x / g();
-  }
-  double g() const {
-    double g2 = 0;
-    for (int a = 0; a < Dim; ++a)
-      g2 += gravity[a] * gravity[a];
-    return std::sqrt(g2);
-  }
-};
 
 template <int Dim>
 struct HydrostaticStart {

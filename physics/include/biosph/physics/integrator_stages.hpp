@@ -9,12 +9,14 @@
 //   v^{n+1}   = v^{n+1/2} + dt/2 a^{n+1}    HalfKick
 // Each is per particle: it touches only the particles of the cells it is given.
 
+#include "biosph/physics/hydrostatic_field.hpp"
 #include "biosph/physics/stage.hpp"
 
 #include <array>
 #include <cmath>
 #include <cstdint>
 #include <numbers>
+#include <optional>
 
 namespace biosph::physics {
 
@@ -89,12 +91,16 @@ using NutrientUpdate = RateUpdate<T, Dim, fld::Nutrient, fld::NutrientRate>;
 /// a = g for particles that move freely, starting the acceleration of a step (the force
 /// stages then add theirs); a wall keeps its prescribed acceleration. g may be ramped in as in
 /// Adami, Hu & Adams (2012): g(t) = g 0.5 (sin((-0.5 + t/t_d) pi) + 1) for t < t_d.
+/// Under the hydrostatic split (hydrostatic_field.hpp) the weight the fluid's pressure p_h
+/// carries comes off: a = g - (rho_f / rho) g_gravity, zero for a particle as dense as the fluid.
 template <kernels::Real T, int Dim>
 struct BodyForce {
-  using view_type = kernels::View<T, Dim, In<fld::PhaseTag>, Out<fld::Acceleration>>;
+  using view_type =
+      kernels::View<T, Dim, In<fld::Density>, In<fld::PhaseTag>, Out<fld::Acceleration>>;
   static constexpr const char* name = "body_force";
-  std::array<T, Dim> g{}; ///< gravity plus a uniform driving force [m/s^2]
-  double ramp_time = 0;   ///< t_d [s]; 0: full g from the start
+  std::array<T, Dim> g{};                     ///< gravity plus a uniform driving force [m/s^2]
+  double ramp_time = 0;                       ///< t_d [s]; 0: full g from the start
+  std::optional<HydrostaticField<Dim>> split; ///< the hydrostatic split's p_h, if on
 
   /// Fraction of g applied at time t.
   double ramp(double t) const {
@@ -102,6 +108,8 @@ struct BodyForce {
       return 1;
     return 0.5 * (std::sin((-0.5 + t / ramp_time) * std::numbers::pi) + 1);
   }
+  /// What the hydrostatic split subtracts at time t (nothing without it).
+  PressureReference<Dim> reference(double t) const { return {split, ramp(t)}; }
   /// The ramped body force at time t, for stages that need g itself (wall extrapolation).
   std::array<T, Dim> at(double t) const {
     std::array<T, Dim> g_t = g;
@@ -116,11 +124,16 @@ struct BodyForce {
     const auto [first, last] = particle_range(cells, block);
     const T f = T(ramp(info.time + info.dt)); // the force at the end of the step
     const std::uint8_t* phase = v.template get<fld::PhaseTag>();
+    const T* rho = v.template get<fld::Density>();
+    const PressureReference<Dim> reference{split, double(f)};
+    const auto g_h = reference.gravity();
+    const T rho_h = T(reference.density());
     for (int d = 0; d < Dim; ++d) {
       T* a = v.template get<fld::Acceleration>(d);
+      const T g_d = f * g[d], g_h_d = T(g_h[d]);
       for (std::size_t i = first; i < last; ++i)
         if (phase[i] != std::uint8_t(kernels::Phase::wall))
-          a[i] = f * g[d];
+          a[i] = rho_h > T(0) ? g_d - rho_h / rho[i] * g_h_d : g_d;
     }
   }
 };

@@ -30,12 +30,14 @@
 #include "biosph/kernels/gather.hpp"
 #include "biosph/kernels/particle_buffer.hpp"
 #include "biosph/kernels/smoothing_kernel.hpp"
+#include "biosph/physics/hydrostatic_field.hpp"
 #include "biosph/physics/integrator_stages.hpp"
 #include "biosph/physics/stage.hpp"
 
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -293,27 +295,35 @@ struct JaumannStressRate {
 /// P = f(t) p_ref + K (rho/rho0 - 1) for solid particles (Eq. 24 with sec. 6's reference
 /// pressure). p_ref is the hydrostatic load of the surrounding fluid, so it grows with the
 /// body force's ramp f(t) as the fluid's own pressure does (f = 1 without a ramp).
+/// Under the hydrostatic split P is stored less f(t) p_h(x) (hydrostatic_field.hpp): with p_ref
+/// at the current depth the two cancel and P' = K (rho/rho0 - 1).
 template <kernels::Real T, int Dim>
 struct SolidEquationOfState {
-  using view_type = kernels::View<T, Dim, In<fld::Density>, In<fld::ReferencePressure>,
-                                  In<fld::PhaseTag>, Out<fld::Pressure>>;
+  using view_type =
+      kernels::View<T, Dim, In<fld::Position>, In<fld::Density>, In<fld::ReferencePressure>,
+                    In<fld::PhaseTag>, Out<fld::Pressure>>;
   static constexpr const char* name = "solid_equation_of_state";
   double bulk_modulus = 0;
   double rho0 = 0;
   double ramp_time = 0; ///< the body force's ramp [s]
+  std::optional<HydrostaticField<Dim>> split;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
     const auto [first, last] = particle_range(cells, block);
-    const T f = T(BodyForce<T, Dim>{{}, ramp_time}.ramp(info.time + info.dt));
+    const auto reference = BodyForce<T, Dim>{{}, ramp_time, split}.reference(info.time + info.dt);
+    const T f = T(reference.fraction);
+    const auto x = v.template get_all<fld::Position>();
     const T* rho = v.template get<fld::Density>();
     const T* p_ref = v.template get<fld::ReferencePressure>();
     const std::uint8_t* phase = v.template get<fld::PhaseTag>();
     T* p = v.template get<fld::Pressure>();
     const T k = T(bulk_modulus), inv_rho0 = T(1 / rho0);
     for (std::size_t i = first; i < last; ++i)
-      if (phase[i] == std::uint8_t(kernels::Phase::biofilm))
-        p[i] = f * p_ref[i] + k * (rho[i] * inv_rho0 - T(1));
+      if (phase[i] == std::uint8_t(kernels::Phase::biofilm)) {
+        const T p_h = split ? T(reference.at(position_of(x, i))) : T(0);
+        p[i] = (f * p_ref[i] - p_h) + k * (rho[i] * inv_rho0 - T(1));
+      }
   }
 };
 
@@ -369,11 +379,14 @@ struct SolidStressTerm {
 /// that the solid's momentum sums walls as it sums solid neighbours. Walls with no solid
 /// neighbour get A_w = 0. The wall is bonded: it passes tension and shear as well as pressure.
 /// The hydrostatic term takes g only: a moving wall's own acceleration (Adami's a_w) is left
-/// out, as no case moves a wall under a solid.
+/// out, as no case moves a wall under a solid. Under the hydrostatic split sigma_b is stored
+/// plus p_h(x_b) I, and sigma_w is too: the term becomes (rho_b g - rho_h g_h) . r_wb, as
+///   p_h(x_w) - p_h(x_b) = rho_h g_h . r_wb   (hydrostatic_field.hpp).
 template <kernels::Real T, int Dim>
 struct SolidWallStress {
   static constexpr int in_plane = Dim == 3 ? 6 : 3;
-  static constexpr int terms = 1 + in_plane + Dim; // sum W, sum W sigma_b, sum W rho_b r_wb
+  // sum W, sum W sigma_b, sum W rho_b r_wb, sum W r_wb
+  static constexpr int terms = 1 + in_plane + 2 * Dim;
   static constexpr kernels::KernelTerms kernel_terms = kernels::KernelTerms::value;
   static constexpr bool skip_empty_batches = true;
   const T* density;
@@ -383,6 +396,7 @@ struct SolidWallStress {
   std::array<T*, Dim * Dim> stress_term;
   std::array<T, Dim> g;
   T inv_rho0_sq;
+  std::array<T, Dim> split_weight{}; ///< rho_h g_h of the hydrostatic split (zero without)
 
   bool wants(std::size_t a) const { return phase[a] == std::uint8_t(kernels::Phase::wall); }
   template <class V>
@@ -409,15 +423,17 @@ struct SolidWallStress {
     c[0] = w;
     for (int k = 0; k < in_plane; ++k)
       c[1 + k] = w * (b.s[k] - (k < Dim ? b.p : V(T(0))));
-    for (int d = 0; d < Dim; ++d)
+    for (int d = 0; d < Dim; ++d) {
       c[1 + in_plane + d] = w * b.rho * p.r[d]; // r_wb = r_w - r_b
+      c[1 + in_plane + Dim + d] = w * p.r[d];
+    }
     return c;
   }
   void store(std::size_t a, const std::array<T, terms>& s) const {
     const bool near_solid = s[0] > T(0);
     T g_dot = 0;
     for (int d = 0; d < Dim; ++d)
-      g_dot += g[d] * s[1 + in_plane + d];
+      g_dot += g[d] * s[1 + in_plane + d] - split_weight[d] * s[1 + in_plane + Dim + d];
     for (int i = 0; i < Dim; ++i)
       for (int j = 0; j < Dim; ++j) {
         const T sigma =
@@ -608,7 +624,8 @@ template <kernels::Real T, int Dim>
 void solid_wall_stress(const kernels::CellList<T, Dim>& cells,
                        const kernels::SmoothingKernel<T, Dim>& kernel,
                        const SolidWallStressView<T, Dim>& view, double rho0,
-                       const std::type_identity_t<std::array<T, Dim>>& g, kernels::Backend backend,
+                       const std::type_identity_t<std::array<T, Dim>>& g,
+                       const PressureReference<Dim>& reference, kernels::Backend backend,
                        CellBlock block);
 
 template <kernels::Real T, int Dim>
@@ -648,12 +665,14 @@ struct SolidWallStressStage {
   double rho0 = 1000; ///< the solid's rest density: A_w = sigma_w / rho0^2
   std::array<T, Dim> g{};
   double ramp_time = 0; ///< the body force's ramp, for the hydrostatic term
+  std::optional<HydrostaticField<Dim>> split;
   kernels::Backend backend = kernels::Backend::simd;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
-    const auto g_now = BodyForce<T, Dim>{g, ramp_time}.at(info.time + info.dt);
-    solid_wall_stress(cells, kernel, v, rho0, g_now, backend, block);
+    const BodyForce<T, Dim> force{g, ramp_time, split};
+    const double t = info.time + info.dt;
+    solid_wall_stress(cells, kernel, v, rho0, force.at(t), force.reference(t), backend, block);
   }
 };
 
