@@ -103,6 +103,33 @@ def main():
     check(len(tip) == 3 and all(np.isfinite(tip)) and max(abs(t) for t in tip) < 6e-7,
           f"example 3.1 monitor: the tip is tracked and stays within 0.1 dx while settling {tip}")
 
+    # the hydrostatic split changes what the sums carry, not what the user reads: the
+    # snapshots hold the full pressure, at t = 0 the same as without the split, and after 1 ms
+    # of settling within 1 % of rho g (H - y) at every fluid and block particle (measured:
+    # 0.4 %; without the split 38 %, next to the block's root)
+    runs = {}
+    for split in ("false", "true"):
+        o = os.path.join(a.work, "split_" + split)
+        r = run([exe, "run", example, "--out", o, "--set", "resolution.dx=6e-6",
+                 "--set", "run.end_time=0.001", "--set", "forces.hydrostatic_split=" + split])
+        check(r.returncode == 0, f"example 3.1 with hydrostatic_split = {split} runs")
+        runs[split] = []
+        for path in sorted(glob.glob(os.path.join(o, "snapshots/*.h5"))):
+            with h5py.File(path, "r") as f:
+                g = f["snapshot"]
+                runs[split].append({k: g[k][()] for k in ("id", "pressure", "phase", "position")})
+    first, split_first, split_last = runs["false"][0], runs["true"][0], runs["true"][-1]
+    by_id = np.empty_like(split_first["pressure"])
+    by_id[split_first["id"]] = split_first["pressure"]
+    check(np.array_equal(by_id[first["id"]], first["pressure"]),
+          "with the split the t = 0 snapshot holds the full pressure, as without it")
+    rho_g_H = 1000 * 9.81 * 3e-4
+    moving = split_last["phase"] != 2
+    error = np.abs(split_last["pressure"] - 1000 * 9.81 * (3e-4 - split_last["position"][:, 1]))
+    check(error[moving].max() < 0.01 * rho_g_H,
+          f"with the split the settling pressure is hydrostatic within 1 % of rho g H "
+          f"({100 * error[moving].max() / rho_g_H:.2f} %)")
+
     # a short run of the Poiseuille case writes everything it promises
     case = os.path.join(a.root, "tools/cases/poiseuille.toml")
     out = os.path.join(a.work, "poiseuille")
