@@ -1,8 +1,8 @@
 // The example 3.1 step (FSI issue): the paper's block in a Couette channel at its resolution
 // (dx = 3 um; channel 600 x 300 um, periodic in x, block 51 x 150 um of G = 1 Pa anchored in
-// the bottom wall), the top plate at 1 mm/s, gravity, the hydrostatic start, Wendland C2 as in
-// tools/cases/example_3_1_block_in_couette.toml. Every stage of the coupled model (fluid,
-// interface force, solid) and the re-sort at its normal (skin) frequency.
+// the bottom wall), the top plate at 1 mm/s, gravity, the hydrostatic start and split, Wendland
+// C2 as in tools/cases/example_3_1_block_in_couette.toml. Every stage of the coupled model
+// (fluid, interface force, solid) and the re-sort at its normal (skin) frequency.
 //
 // Names: fsi_step/double/2d/example_3_1/threads:<t>. Counters: particle_steps_per_second and
 // share_<stage> (fluid: continuity, equation_of_state, mirror_fluid_velocity,
@@ -31,6 +31,7 @@ void fsi_step(benchmark::State& state, int threads) {
   m.fluid.dynamic_viscosity = 1.002e-3;
   m.fluid.sound_speed = physics::sound_speed_for(1e-3, 9.81, H);
   m.solid = physics::SolidParams::from_shear_modulus(1.0, 0.5, 1000);
+  m.solid.stress_epsilon = 0.6; // as the case
   m.dx = dx;
   m.skin = 0.1 * dx;
   m.kernel_shape = KernelShape::wendland_c2;
@@ -47,6 +48,7 @@ void fsi_step(benchmark::State& state, int threads) {
   set.write(buf);
   m.ambient_pressure = physics::hydrostatic_start(
       buf, m.fluid, physics::HydrostaticStart<2>{{0, -9.81}, dx, true, true});
+  m.hydrostatic_split = m.ambient_pressure; // as the case (forces.hydrostatic_split)
   GridSpec<double, 2> grid;
   grid.lower = {0, -5 * dx};
   grid.upper = {L, H + 5 * dx};

@@ -11,7 +11,9 @@
 // Every formula with rho g in it becomes one with (rho - rho_f) g (Eq. 28 and the solid's wall
 // stress), and the equations of state store p - f(t) p_h(x), f the body force's ramp.
 // Where the fluid has a free surface the split moves the surface condition (the truncated
-// kernel holds p' = 0 there, not p = 0), so it suits closed channels; it is off by default.
+// kernel holds p' = 0 there, not p = 0), and a solid with a dry side would lose the fluid's
+// weight on it (p' = 0 where no fluid is means p = p_h): it suits closed channels with the
+// solid immersed all round, and is off by default.
 
 #include <algorithm>
 #include <array>
