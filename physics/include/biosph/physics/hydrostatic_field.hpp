@@ -69,26 +69,39 @@ std::array<T, Dim> position_of(const std::array<const T*, Dim>& x, std::size_t i
 }
 
 /// What the hydrostatic split subtracts at one time: f p_h(x), f the body force's ramp
-/// fraction; nothing without the split (`field` empty).
+/// fraction; nothing without the split (no field). p_h is linear, so at() is one dot product.
 template <int Dim>
-struct PressureReference {
-  std::optional<HydrostaticField<Dim>> field;
-  double fraction = 1; ///< f(t) of the body force's ramp
-
+class PressureReference {
+ public:
+  PressureReference() = default;
+  PressureReference(const std::optional<HydrostaticField<Dim>>& field, double fraction) {
+    if (!field)
+      return;
+    on_ = true;
+    density_ = field->rho;
+    offset_ = fraction * field->rho * field->g() * field->top;
+    for (int a = 0; a < Dim; ++a) {
+      gravity_[a] = fraction * field->gravity[a];
+      slope_[a] = field->rho * gravity_[a];
+    }
+  }
   template <class Position>
   double at(const Position& x) const {
-    return field ? fraction * field->linear(x) : 0.0;
+    double p = offset_;
+    for (int a = 0; a < Dim; ++a)
+      p += slope_[a] * double(x[a]);
+    return p;
   }
   /// rho_f, the density whose weight p_h carries; 0 without the split.
-  double density() const { return field ? field->rho : 0.0; }
+  double density() const { return density_; }
   /// The gravity p_h balances, ramped; zero without the split.
-  std::array<double, Dim> gravity() const {
-    std::array<double, Dim> g{};
-    if (field)
-      for (int a = 0; a < Dim; ++a)
-        g[a] = fraction * field->gravity[a];
-    return g;
-  }
+  const std::array<double, Dim>& gravity() const { return gravity_; }
+  explicit operator bool() const { return on_; }
+
+ private:
+  bool on_ = false;
+  double density_ = 0, offset_ = 0;
+  std::array<double, Dim> gravity_{}, slope_{};
 };
 
 } // namespace biosph::physics

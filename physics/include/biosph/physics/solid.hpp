@@ -311,8 +311,10 @@ struct SolidEquationOfState {
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
     const auto [first, last] = particle_range(cells, block);
-    const auto reference = BodyForce<T, Dim>{{}, ramp_time, split}.reference(info.time + info.dt);
-    const T f = T(reference.fraction);
+    const BodyForce<T, Dim> force{{}, ramp_time, split};
+    const double t = info.time + info.dt;
+    const auto reference = force.reference(t);
+    const T f = T(force.ramp(t));
     const auto x = v.template get_all<fld::Position>();
     const T* rho = v.template get<fld::Density>();
     const T* p_ref = v.template get<fld::ReferencePressure>();
