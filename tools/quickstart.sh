@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # biosph quick start: installs the Debian packages that are missing, builds Release, then
 #   main  runs the main job: the paper's example 3.1 (tools/cases/example_3_1_block_in_couette.toml,
-#         about 12 minutes on 2 cores) to HDF5/XDMF snapshots, a monitor CSV with the block's tip
+#         12-35 minutes on 2 cores, docs/fsi.md) to HDF5/XDMF snapshots, a monitor CSV with the block's tip
 #         displacement and three PNGs (Figs. 5 and 6, the tip in time) under out/example_3_1
 #   test  runs every test (format check, the CTest suite, and the kernel tests of a second
 #         build without -march=native)
