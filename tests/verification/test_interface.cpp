@@ -291,29 +291,24 @@ TEST_CASE("with the hydrostatic split the settled pressure is hydrostatic everyw
           "root's corners included") {
   // The test above looks at a line away from the block. Here every fluid and block particle
   // counts, the corners where root, wall and fluid meet included: measured 0.26 % of rho g H
-  // with the split, 1.8 % without (at the case's 6 um, whose root is only 1.5 dx deep, the
-  // full pressure is off by 34 % there, the split's by 0.9 %: docs/fsi.md).
-  auto largest_error = [](bool split) {
-    SettledBlock s(6e-6, Prestress::at_current_depth);
-    if (split)
-      s.model.hydrostatic_split = s.field;
-    s.run_for(5e-3);
-    const physics::PressureReference<2> reference{s.model.hydrostatic_split, 1};
-    double largest = 0;
-    const auto& buf = s.buf;
-    for (std::size_t i = 0; i < buf.size(); ++i) {
-      if (buf.span<field::PhaseTag>()[i] == std::uint8_t(Phase::wall))
-        continue;
-      const std::array<double, 2> x{buf.span<field::Position>(0)[i],
-                                    buf.span<field::Position>(1)[i]};
-      const double p = buf.span<field::Pressure>()[i] + reference.at(x);
-      largest = std::max(largest, std::abs(p - 1000 * 9.81 * (s.H - x[1])));
-    }
-    return largest / (1000 * 9.81 * s.H);
-  };
-  const double with_split = largest_error(true), without = largest_error(false);
-  MESSAGE("largest pressure error after 5 ms, % of rho g H: "
-          << 100 * with_split << " with the split, " << 100 * without << " without");
+  // with the split; 1.8 % without, measured once (at the case's 6 um, whose root is only
+  // 1.5 dx deep, the full pressure is off by 34 % there, the split's by 0.9 %: docs/fsi.md).
+  SettledBlock s(6e-6, Prestress::at_current_depth);
+  s.model.hydrostatic_split = s.field;
+  s.run_for(5e-3);
+  const physics::PressureReference<2> reference{s.field, 1};
+  double largest = 0;
+  const auto& buf = s.buf;
+  for (std::size_t i = 0; i < buf.size(); ++i) {
+    if (buf.span<field::PhaseTag>()[i] == std::uint8_t(Phase::wall))
+      continue;
+    const std::array<double, 2> x{buf.span<field::Position>(0)[i], buf.span<field::Position>(1)[i]};
+    const double p = buf.span<field::Pressure>()[i] + reference.at(x);
+    largest = std::max(largest, std::abs(p - 1000 * 9.81 * (s.H - x[1])));
+  }
+  const double with_split = largest / (1000 * 9.81 * s.H);
+  MESSAGE("largest pressure error after 5 ms with the split: " << 100 * with_split
+                                                               << " % of rho g H");
   CHECK(with_split < 0.02); // the FSI issue: within 2 % of rho g H
 }
 
