@@ -111,8 +111,7 @@ struct TaitEquationOfState {
     for (std::size_t i = first; i < last; ++i)
       if (phase[i] == std::uint8_t(kernels::Phase::fluid) ||
           phase[i] == std::uint8_t(kernels::Phase::detached))
-        p[i] = split ? T(double(tait_pressure(rho[i], fluid)) - reference.at(position_of(x, i)))
-                     : tait_pressure(rho[i], fluid);
+        p[i] = T(double(tait_pressure(rho[i], fluid)) - reference.at(position_of(x, i)));
   }
 };
 
@@ -141,7 +140,7 @@ struct WallDensity {
     T* rho_interface = v.template get<fld::InterfaceDensity>();
     const double b = fluid.b(), inv_gamma = 1 / fluid.gamma;
     auto inverse_tait = [&](T pw, std::size_t i) {
-      const double p_full = double(pw) + (split ? reference.at(position_of(x, i)) : 0.0);
+      const double p_full = double(pw) + reference.at(position_of(x, i));
       return T(fluid.rho0 * std::pow(std::max(1 + p_full / b, 1e-6), inv_gamma));
     };
     for (std::size_t i = first; i < last; ++i) {

@@ -122,18 +122,19 @@ struct BodyForce {
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
     const auto [first, last] = particle_range(cells, block);
-    const T f = T(ramp(info.time + info.dt)); // the force at the end of the step
+    const double t = info.time + info.dt; // the force at the end of the step
+    const auto g_t = at(t);
+    const auto reference = this->reference(t);
     const std::uint8_t* phase = v.template get<fld::PhaseTag>();
     const T* rho = v.template get<fld::Density>();
-    const PressureReference<Dim> reference{split, double(f)};
-    const auto g_h = reference.gravity();
-    const T rho_h = T(reference.density());
     for (int d = 0; d < Dim; ++d) {
       T* a = v.template get<fld::Acceleration>(d);
-      const T g_d = f * g[d], g_h_d = T(g_h[d]);
+      // rho_h g_h; without the split the density is not read (a particle set for the
+      // integrator alone may have none).
+      const T weight_h = T(reference.density() * reference.gravity()[d]);
       for (std::size_t i = first; i < last; ++i)
         if (phase[i] != std::uint8_t(kernels::Phase::wall))
-          a[i] = rho_h > T(0) ? g_d - rho_h / rho[i] * g_h_d : g_d;
+          a[i] = reference ? g_t[d] - weight_h / rho[i] : g_t[d];
     }
   }
 };

@@ -323,8 +323,7 @@ struct SolidEquationOfState {
     const T k = T(bulk_modulus), inv_rho0 = T(1 / rho0);
     for (std::size_t i = first; i < last; ++i)
       if (phase[i] == std::uint8_t(kernels::Phase::biofilm)) {
-        const T p_h = split ? T(reference.at(position_of(x, i))) : T(0);
-        p[i] = (f * p_ref[i] - p_h) + k * (rho[i] * inv_rho0 - T(1));
+        p[i] = (f * p_ref[i] - T(reference.at(position_of(x, i)))) + k * (rho[i] * inv_rho0 - T(1));
       }
   }
 };
@@ -387,8 +386,8 @@ struct SolidStressTerm {
 template <kernels::Real T, int Dim>
 struct SolidWallStress {
   static constexpr int in_plane = Dim == 3 ? 6 : 3;
-  // sum W, sum W sigma_b, sum W rho_b r_wb, sum W r_wb
-  static constexpr int terms = 1 + in_plane + 2 * Dim;
+  // sum W, sum W sigma_b, sum W (rho_b g - rho_h g_h) . r_wb
+  static constexpr int terms = 2 + in_plane;
   static constexpr kernels::KernelTerms kernel_terms = kernels::KernelTerms::value;
   static constexpr bool skip_empty_batches = true;
   const T* density;
@@ -425,17 +424,15 @@ struct SolidWallStress {
     c[0] = w;
     for (int k = 0; k < in_plane; ++k)
       c[1 + k] = w * (b.s[k] - (k < Dim ? b.p : V(T(0))));
-    for (int d = 0; d < Dim; ++d) {
-      c[1 + in_plane + d] = w * b.rho * p.r[d]; // r_wb = r_w - r_b
-      c[1 + in_plane + Dim + d] = w * p.r[d];
-    }
+    V weight_dot_r = V(T(0)); // (rho_b g - rho_h g_h) . r_wb, r_wb = r_w - r_b
+    for (int d = 0; d < Dim; ++d)
+      weight_dot_r = weight_dot_r + (b.rho * V(g[d]) - V(split_weight[d])) * p.r[d];
+    c[1 + in_plane] = w * weight_dot_r;
     return c;
   }
   void store(std::size_t a, const std::array<T, terms>& s) const {
     const bool near_solid = s[0] > T(0);
-    T g_dot = 0;
-    for (int d = 0; d < Dim; ++d)
-      g_dot += g[d] * s[1 + in_plane + d] - split_weight[d] * s[1 + in_plane + Dim + d];
+    const T g_dot = s[1 + in_plane];
     for (int i = 0; i < Dim; ++i)
       for (int j = 0; j < Dim; ++j) {
         const T sigma =
