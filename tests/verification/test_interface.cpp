@@ -451,3 +451,119 @@ TEST_CASE("solid.interface_acceleration = false drops the solid's own accelerati
   CHECK(largest > 1e-4 * scale); // the switch changes something
   CHECK(worst < 1e-9 * scale);   // and exactly the a_s term
 }
+
+namespace {
+
+// The elastic plate under a water column (O'Connor & Rogers 2021), coarse, against the same
+// plate under the same load as a body force: span L = 1 m, thickness 0.05 m, 5 particles
+// across, clamped by three anchored columns at each end, E = 1e9 Pa, nu = 0.3, plane strain,
+// rho_s = 2700 kg/m^3, gravity ramped in over 0.15 s. `water` puts 0.1 m of water on it, held
+// by side walls above the clamps; without water the plate's own gravity is raised to carry
+// the same load. tools/cases/plate_under_water_column.toml is the full case (2 m of water):
+// there the coupled plate-and-column mode swings slowly and is hardly damped; 0.1 m keeps it
+// short (about 0.04 s) so that a ramp of four periods settles it.
+struct PlateUnderLoad {
+  static constexpr double L = 1, t = 0.05, dx = 0.01, rho_s = 2700, rho_f = 1000, depth = 0.1,
+                          g = 9.81, ramp = 0.15;
+  /// q = g (rho_f H_w + rho_s t): the load per area on the plate [Pa].
+  static constexpr double load = g * (rho_f * depth + rho_s * t);
+  ParticleBuffer<double, 2> buf;
+  graph::CoupledModel<double, 2> model;
+  GridSpec<double, 2> grid;
+
+  explicit PlateUnderLoad(bool water) {
+    model.fluid.rho0 = rho_f;
+    model.fluid.dynamic_viscosity = 1e-3;
+    model.fluid.sound_speed = 50; // > 10 sqrt(g H_w); the solid's c (555 m/s) sets the step
+    model.solid.rho0 = rho_s;
+    model.solid.youngs_modulus = 1e9;
+    model.solid.poisson_ratio = 0.3;
+    model.dx = dx;
+    model.skin = 0.1 * dx;
+    model.kernel_shape = KernelShape::wendland_c2;
+    model.g = {0, water ? -g : -load / (rho_s * t)};
+    model.g_ramp = ramp;
+    grid.lower = {-0.1, -0.2};
+    grid.upper = {1.1, 0.3};
+    grid.cutoff = model.cutoff();
+    physics::ParticleSet<double, 2> set;
+    set.add_box({0, -t}, {L, 0}, dx, Phase::biofilm, rho_s);
+    for (double x0 : {-3 * dx, L})
+      set.add_box({x0, -t}, {x0 + 3 * dx, 0}, dx, Phase::biofilm, rho_s, {}, flag::prescribed);
+    if (water) {
+      set.add_box({0, 0}, {L, depth}, dx, Phase::fluid, rho_f);
+      set.add_walls({0, 0}, {L, depth + 0.1}, dx, 3, {{true, false}, {true, false}}, rho_f);
+    }
+    set.write(buf);
+  }
+  /// Mid-span deflection: the mean y of the plate's top-row particles within dx of x = L/2
+  /// (they start at y = -dx/2).
+  double deflection() const {
+    double sum = 0;
+    int n = 0;
+    for (std::size_t i = 0; i < buf.size(); ++i) {
+      const double x = buf.span<field::Position>(0)[i], y = buf.span<field::Position>(1)[i];
+      if (buf.span<field::PhaseTag>()[i] == std::uint8_t(Phase::biofilm) &&
+          std::abs(x - 0.5 * L) < dx && y > -1.5 * dx) {
+        sum += y + 0.5 * dx;
+        ++n;
+      }
+    }
+    REQUIRE(n > 0);
+    return sum / n;
+  }
+  /// Runs to t_end; returns the mean deflection over t >= ramp, and counts fluid particles
+  /// found below the plate's top surface.
+  std::pair<double, std::size_t> settle(double t_end) {
+    CellList<double, 2> cells(grid);
+    graph::VelocityVerlet<double, 2> vv(buf, cells, model.integrator_settings());
+    model.install(vv, grid);
+    vv.initialise();
+    double sum = 0;
+    int samples = 0;
+    std::size_t crossed = 0;
+    for (long k = 0; vv.time() < t_end; ++k) {
+      vv.step(vv.suggest_dt(model.time_step_rule()));
+      if (k % 50 == 0 && vv.time() >= ramp) {
+        sum += deflection();
+        ++samples;
+      }
+    }
+    for (std::size_t i = 0; i < buf.size(); ++i)
+      if (buf.span<field::PhaseTag>()[i] == std::uint8_t(Phase::fluid) &&
+          buf.span<field::Position>(1)[i] < -dx)
+        ++crossed;
+    return {sum / samples, crossed};
+  }
+};
+
+} // namespace
+
+TEST_CASE("a plate under a water column bends as the same plate under the same load as a body "
+          "force (O'Connor & Rogers 2021, coarse)") {
+  // The coupling's check: the water's weight reaches the plate through the interface, spread
+  // along the span as a uniform load, and no water gets into the plate. Both plates share the
+  // solid's discretisation error, which at 5 across is large: the dry plate sags 1.76 times
+  // the clamped-clamped Euler-Bernoulli value q L^4 / (384 D) (docs/fsi.md; Timoshenko's shear
+  // adds 3 % to that value). Measured: wet / dry = 1.037. The wet plate's top row keeps the
+  // plain stress divergence (docs/fsi.md), the side walls hold some of the water next to them,
+  // and the load follows the bent surface: each is a few per cent, so the bound is the issue's
+  // 5 %. At rest the total load is the water's weight whatever the details of Eq. 28 (dropping
+  // its g term at the interface changes the deflection by 4e-5 of it): what this test can
+  // catch is a missing or misplaced interface force, or water leaking through the plate.
+  PlateUnderLoad wet(true), dry(false);
+  const auto [w_wet, crossed] = wet.settle(0.25);
+  const auto [w_dry, crossed_dry] = dry.settle(0.25);
+  const double D = 1e9 * std::pow(PlateUnderLoad::t, 3) / (12 * (1 - 0.3 * 0.3));
+  const double analytic = PlateUnderLoad::load * std::pow(PlateUnderLoad::L, 4) / (384 * D);
+  MESSAGE("mid-span deflection over t = 0.15..0.25 s: wet "
+          << -w_wet * 1e3 << " mm, dry " << -w_dry * 1e3 << " mm (ratio " << w_wet / w_dry
+          << "); analytic " << analytic * 1e3 << " mm, dry / analytic " << -w_dry / analytic);
+  CHECK(crossed == 0);
+  CHECK(crossed_dry == 0);
+  // the dry plate sags as the solid's known error at 5 across says: not stiffer than the
+  // analytic value (within the issue's 5 %), and not twice as soft
+  CHECK(-w_dry > 0.95 * analytic);
+  CHECK(-w_dry < 2 * analytic);
+  CHECK(w_wet / w_dry == doctest::Approx(1.0).epsilon(0.05));
+}
