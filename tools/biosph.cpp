@@ -69,7 +69,8 @@ int check(const std::string& file, const std::vector<std::string>& sets) {
             << " steps to run.end_time\n"
             << "# memory about " << human_bytes(e.memory_bytes) << "; cost about "
             << std::setprecision(3) << e.seconds
-            << " s on 2 cores at the measured throughput (docs/fluid.md, docs/solid.md)\n";
+            << " s on 2 cores of the AVX-512 machine the benchmarks ran on (docs/fsi.md, "
+               "\"Throughput\"); a 2-core AVX2 machine took about 3.3 times as long\n";
   return 0;
 }
 

@@ -870,7 +870,8 @@ CaseEstimate estimate(const io::Case& c) {
   const double n = double(e.fluid + e.walls + e.biofilm);
   const int comps = components(kernels::AllFields{}, Dim); // every field, a value each
   e.memory_bytes = n * comps * (c.precision == "float" ? 4 : 8);
-  // measured on this machine (2 threads, double; docs/fluid.md, docs/solid.md, docs/fsi.md):
+  // measured on the 2-core AVX-512 machine (2 threads, double; docs/fluid.md, docs/solid.md,
+  // docs/fsi.md; a 2-core AVX2 machine ran bench_fsi 3.3 times slower):
   // fluid 3D ~1.5e6, 2D ~9.7e6 particle-steps/s; solid 3D ~0.64e6, 2D ~4.75e6; coupled 2D
   // ~5.2e6 (3D not measured: the solid's rate); float about 1.7x
   double rate = s.is_coupled() ? (Dim == 3 ? 0.64e6 : 5.2e6)

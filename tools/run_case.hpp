@@ -36,7 +36,7 @@ struct CaseEstimate {
   double dt = 0;          ///< first time step (Eq. 40 at rest, with gravity) [s]
   double steps = 0;
   double memory_bytes = 0;
-  double seconds = 0; ///< at the measured throughput of this machine (docs/fluid.md)
+  double seconds = 0; ///< at the throughput measured on the AVX-512 machine (docs/fsi.md)
 };
 
 RunSummary run_case(const io::Case& c, const RunOptions& options);
