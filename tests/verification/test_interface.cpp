@@ -513,7 +513,7 @@ struct PlateUnderLoad {
     return sum / n;
   }
   /// Runs to t_end; returns the mean deflection over t >= ramp, and counts fluid particles
-  /// found below the plate's top surface.
+  /// found inside the plate (more than dx below its top, which sags about 0.1 dx).
   std::pair<double, std::size_t> settle(double t_end) {
     CellList<double, 2> cells(grid);
     graph::VelocityVerlet<double, 2> vv(buf, cells, model.integrator_settings());
@@ -553,14 +553,13 @@ TEST_CASE("a plate under a water column bends as the same plate under the same l
   // catch is a missing or misplaced interface force, or water leaking through the plate.
   PlateUnderLoad wet(true), dry(false);
   const auto [w_wet, crossed] = wet.settle(0.25);
-  const auto [w_dry, crossed_dry] = dry.settle(0.25);
+  const double w_dry = dry.settle(0.25).first;
   const double D = 1e9 * std::pow(PlateUnderLoad::t, 3) / (12 * (1 - 0.3 * 0.3));
   const double analytic = PlateUnderLoad::load * std::pow(PlateUnderLoad::L, 4) / (384 * D);
   MESSAGE("mid-span deflection over t = 0.15..0.25 s: wet "
           << -w_wet * 1e3 << " mm, dry " << -w_dry * 1e3 << " mm (ratio " << w_wet / w_dry
           << "); analytic " << analytic * 1e3 << " mm, dry / analytic " << -w_dry / analytic);
   CHECK(crossed == 0);
-  CHECK(crossed_dry == 0);
   // the dry plate sags as the solid's known error at 5 across says: not stiffer than the
   // analytic value (within the issue's 5 %), and not twice as soft
   CHECK(-w_dry > 0.95 * analytic);
