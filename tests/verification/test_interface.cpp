@@ -550,7 +550,8 @@ TEST_CASE("a plate under a water column bends as the same plate under the same l
   // and the load follows the bent surface: each is a few per cent, so the bound is the issue's
   // 5 %. At rest the total load is the water's weight whatever the details of Eq. 28 (dropping
   // its g term at the interface changes the deflection by 4e-5 of it): what this test can
-  // catch is a missing or misplaced interface force, or water leaking through the plate.
+  // catch is a missing or misplaced interface force (without the interface force stage the
+  // wet plate carries only its own weight: ratio 0.60, measured), or water leaking through.
   PlateUnderLoad wet(true), dry(false);
   const auto [w_wet, crossed] = wet.settle(0.25);
   const double w_dry = dry.settle(0.25).first;
