@@ -477,10 +477,7 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
   s.install(vv);
   const auto rule = s.time_step_rule(c.time_step_safety);
   // what the hydrostatic split takes off the stored pressures now, given back in the output
-  auto reference = [&] {
-    return physics::BodyForce<T, Dim>{{}, c.ramp_time, s.model.hydrostatic_split}.reference(
-        vv.time());
-  };
+  auto reference = [&] { return s.model.body_force().reference(vv.time()); };
   if (opt.progress && s.has_solid)
     for (const auto& w : s.solid.solid.warnings(Dim))
       *opt.progress << "warning: " << w << "\n";

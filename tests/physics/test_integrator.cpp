@@ -68,7 +68,7 @@ using Integrator = graph::VelocityVerlet<double, 2>;
 TEST_CASE("integrator: constant acceleration lands on the exact parabola") {
   Particles p;
   Integrator::Settings s;
-  s.body_force = {0.25, -1.5};
+  s.body_force.g = {0.25, -1.5};
   s.update_density = false;
   Integrator vv(p.buf, p.cells, s);
   vv.initialise();
@@ -81,8 +81,8 @@ TEST_CASE("integrator: constant acceleration lands on the exact parabola") {
   const double x0[2] = {50, 50}, v0[2] = {0.3, -0.1};
   for (int d = 0; d < 2; ++d) {
     // velocity Verlet is exact for constant a; what is left is round-off of n additions
-    CHECK(std::abs(p.x(0, d) - (x0[d] + v0[d] * t + 0.5 * s.body_force[d] * t * t)) < 1e-11);
-    CHECK(std::abs(p.v(0, d) - (v0[d] + s.body_force[d] * t)) < 1e-12);
+    CHECK(std::abs(p.x(0, d) - (x0[d] + v0[d] * t + 0.5 * s.body_force.g[d] * t * t)) < 1e-11);
+    CHECK(std::abs(p.v(0, d) - (v0[d] + s.body_force.g[d] * t)) < 1e-12);
   }
 }
 
@@ -252,7 +252,7 @@ TEST_CASE("time step: Eq. 40/41 terms, safety factor, fixed dt, bad input") {
 TEST_CASE("integrator: suggest_dt uses the live largest speed and acceleration") {
   Particles p;
   Integrator::Settings s;
-  s.body_force = {0, -4.0};
+  s.body_force.g = {0, -4.0};
   s.update_density = false;
   Integrator vv(p.buf, p.cells, s);
   vv.initialise();

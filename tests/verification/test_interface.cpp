@@ -410,7 +410,7 @@ TEST_CASE("solid.interface_acceleration = false drops the solid's own accelerati
     fluid.interface_solids = true;
     fluid.interface_acceleration = with_a;
     const physics::WallExtrapolationStage<double, 2> stage{
-        box.model.kernel(), fluid, box.model.g, 0, std::nullopt, kernels::Backend::simd};
+        box.model.kernel(), fluid, {box.model.g, 0, std::nullopt}, kernels::Backend::simd};
     stage(physics::make_view<physics::WallView<double, 2>>(buf), cells,
           physics::CellBlock{0, cells.cell_count()}, physics::StepInfo{vv.time(), dt, 0});
     const auto p = buf.span<field::InterfacePressure>();

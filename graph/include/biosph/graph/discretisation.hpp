@@ -24,6 +24,9 @@ struct Discretisation {
   /// carry is p - p_h(x) and the body force is g - (rho_f / rho) g_gravity.
   std::optional<physics::HydrostaticField<Dim>> hydrostatic_split;
 
+  /// The body force every stage that depends on g, its ramp or the split shares.
+  physics::BodyForce<T, Dim> body_force() const { return {g, g_ramp, hydrostatic_split}; }
+
   kernels::SmoothingKernel<T, Dim> kernel() const {
     return kernels::SmoothingKernel<T, Dim>::from_spacing(dx, h_over_dx, kernel_shape);
   }
@@ -34,9 +37,7 @@ struct Discretisation {
   typename VelocityVerlet<T, Dim>::Settings base_settings() const {
     typename VelocityVerlet<T, Dim>::Settings s;
     s.skin = skin;
-    s.body_force = g;
-    s.body_force_ramp = g_ramp;
-    s.hydrostatic_split = hydrostatic_split;
+    s.body_force = body_force();
     return s;
   }
 };

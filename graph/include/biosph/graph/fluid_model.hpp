@@ -46,12 +46,11 @@ struct FluidModel : Discretisation<T, Dim> {
       throw std::invalid_argument("fluid model: dx must be > 0");
     const auto w = this->kernel();
     vv.add_rate_stage(physics::FluidContinuityStage<T, Dim>{w, fluid});
-    const auto& split = this->hydrostatic_split;
-    vv.add_state_stage(physics::TaitEquationOfState<T, Dim>{fluid, split, this->g_ramp});
+    const auto body_force = this->body_force();
+    vv.add_state_stage(physics::TaitEquationOfState<T, Dim>{fluid, body_force});
     vv.add_state_stage(physics::MirrorFluidVelocity<T, Dim>{});
-    vv.add_state_stage(
-        physics::WallExtrapolationStage<T, Dim>{w, fluid, this->g, this->g_ramp, split});
-    vv.add_state_stage(physics::WallDensity<T, Dim>{fluid, split, this->g_ramp});
+    vv.add_state_stage(physics::WallExtrapolationStage<T, Dim>{w, fluid, body_force});
+    vv.add_state_stage(physics::WallDensity<T, Dim>{fluid, body_force});
     if (fluid.viscous_form == physics::ViscousForm::stress) {
       vv.add_state_stage(physics::FluidVelocityGradientStage<T, Dim>{w}); // needs v_w of walls
       vv.add_state_stage(physics::NewtonianStress<T, Dim>{fluid});

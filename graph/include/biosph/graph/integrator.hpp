@@ -40,11 +40,9 @@ class VelocityVerlet {
   struct Settings {
     T skin = 0; ///< re-sort once particles may have moved this far [m]; 0: before every pass
     std::uint64_t rebuild_every = 0; ///< also re-sort every N steps (0: by the skin only)
-    std::array<T, Dim> body_force{}; ///< gravity plus a uniform driving force [m/s^2]
-    double body_force_ramp = 0;      ///< ramp g in over this time [s] (0: no ramp)
-    /// The hydrostatic split's p_h (physics/hydrostatic_field.hpp): the body force loses the
-    /// weight it carries, a = g - (rho_f / rho) g_gravity.
-    std::optional<physics::HydrostaticField<Dim>> hydrostatic_split;
+    /// Gravity plus a uniform driving force, its ramp, and the hydrostatic split's p_h
+    /// (physics/hydrostatic_field.hpp), under which a = g - (rho_f / rho) g_gravity.
+    physics::BodyForce<T, Dim> body_force;
     bool update_density = true;   ///< rho += dt drho/dt
     bool update_stress = false;   ///< S += dt dS/dt
     bool update_nutrient = false; ///< C += dt dC/dt
@@ -127,8 +125,7 @@ class VelocityVerlet {
       mid_.add(physics::HalfDrift<T, Dim>{});
       for (auto& add : state_stages_)
         add(forces_);
-      forces_.add(physics::BodyForce<T, Dim>{settings_.body_force, settings_.body_force_ramp,
-                                             settings_.hydrostatic_split});
+      forces_.add(settings_.body_force);
       for (auto& add : force_stages_)
         add(forces_);
       kick_.add(physics::HalfKick<T, Dim>{});

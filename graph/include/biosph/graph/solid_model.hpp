@@ -54,11 +54,10 @@ struct SolidModel : Discretisation<T, Dim> {
     vv.add_rate_stage(physics::JaumannStressRate<T, Dim>{solid.shear_modulus(), solid.plane});
     if (ambient_pressure)
       vv.add_state_stage(physics::SolidAmbientPressure<T, Dim>{*ambient_pressure});
-    const auto& split = this->hydrostatic_split;
-    vv.add_state_stage(physics::SolidEquationOfState<T, Dim>{solid.bulk_modulus(Dim), solid.rho0,
-                                                             this->g_ramp, split});
+    const auto body_force = this->body_force();
     vv.add_state_stage(
-        physics::SolidWallStressStage<T, Dim>{w, solid.rho0, this->g, this->g_ramp, split});
+        physics::SolidEquationOfState<T, Dim>{solid.bulk_modulus(Dim), solid.rho0, body_force});
+    vv.add_state_stage(physics::SolidWallStressStage<T, Dim>{w, solid.rho0, body_force});
     vv.add_state_stage(physics::SolidStressTerm<T, Dim>{solid.correct_gradient});
     if (solid.artificial_stress)
       vv.add_state_stage(physics::ArtificialStressStage<T, Dim>{solid.stress_epsilon});

@@ -97,8 +97,7 @@ struct TaitEquationOfState {
                                   Out<fld::Pressure>>;
   static constexpr const char* name = "equation_of_state";
   FluidParams fluid;
-  std::optional<HydrostaticField<Dim>> split;
-  double ramp_time = 0; ///< the body force's ramp [s]
+  BodyForce<T, Dim> body_force; ///< the run's: its ramp and split set what p_h takes off
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
@@ -106,7 +105,7 @@ struct TaitEquationOfState {
     const T* rho = v.template get<fld::Density>();
     const std::uint8_t* phase = v.template get<fld::PhaseTag>();
     const auto x = v.template get_all<fld::Position>();
-    const auto reference = BodyForce<T, Dim>{{}, ramp_time, split}.reference(info.time + info.dt);
+    const auto reference = body_force.reference(info.time + info.dt);
     T* p = v.template get<fld::Pressure>();
     for (std::size_t i = first; i < last; ++i)
       if (phase[i] == std::uint8_t(kernels::Phase::fluid) ||
@@ -125,14 +124,13 @@ struct WallDensity {
                     In<fld::PhaseTag>, Out<fld::Density>, Out<fld::InterfaceDensity>>;
   static constexpr const char* name = "wall_density";
   FluidParams fluid;
-  std::optional<HydrostaticField<Dim>> split;
-  double ramp_time = 0; ///< the body force's ramp [s]
+  BodyForce<T, Dim> body_force; ///< the run's: its ramp and split set what p_h gives back
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
     const auto [first, last] = particle_range(cells, block);
     const auto x = v.template get_all<fld::Position>();
-    const auto reference = BodyForce<T, Dim>{{}, ramp_time, split}.reference(info.time + info.dt);
+    const auto reference = body_force.reference(info.time + info.dt);
     const T* p = v.template get<fld::Pressure>();
     const T* p_interface = v.template get<fld::InterfacePressure>();
     const std::uint8_t* phase = v.template get<fld::PhaseTag>();
@@ -618,16 +616,14 @@ struct WallExtrapolationStage {
   static constexpr const char* name = "wall_extrapolation";
   kernels::SmoothingKernel<T, Dim> kernel;
   FluidParams fluid;
-  std::array<T, Dim> g{};
-  double ramp_time = 0; ///< the same ramp as the body force
-  std::optional<HydrostaticField<Dim>> split;
+  BodyForce<T, Dim> body_force; ///< the run's: Eq. 28's g(t), and the split's p_h
   kernels::Backend backend = kernels::Backend::simd;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
-    const BodyForce<T, Dim> force{g, ramp_time, split};
     const double t = info.time + info.dt;
-    wall_extrapolation(cells, kernel, v, fluid, force.at(t), force.reference(t), backend, block);
+    wall_extrapolation(cells, kernel, v, fluid, body_force.at(t), body_force.reference(t), backend,
+                       block);
   }
 };
 

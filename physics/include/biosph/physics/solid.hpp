@@ -305,16 +305,14 @@ struct SolidEquationOfState {
   static constexpr const char* name = "solid_equation_of_state";
   double bulk_modulus = 0;
   double rho0 = 0;
-  double ramp_time = 0; ///< the body force's ramp [s]
-  std::optional<HydrostaticField<Dim>> split;
+  BodyForce<T, Dim> body_force; ///< the run's: its ramp f(t) and the split's p_h
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
     const auto [first, last] = particle_range(cells, block);
-    const BodyForce<T, Dim> force{{}, ramp_time, split};
     const double t = info.time + info.dt;
-    const auto reference = force.reference(t);
-    const T f = T(force.ramp(t));
+    const auto reference = body_force.reference(t);
+    const T f = T(body_force.ramp(t));
     const auto x = v.template get_all<fld::Position>();
     const T* rho = v.template get<fld::Density>();
     const T* p_ref = v.template get<fld::ReferencePressure>();
@@ -661,17 +659,15 @@ struct SolidWallStressStage {
   using view_type = SolidWallStressView<T, Dim>;
   static constexpr const char* name = "solid_wall_stress";
   kernels::SmoothingKernel<T, Dim> kernel;
-  double rho0 = 1000; ///< the solid's rest density: A_w = sigma_w / rho0^2
-  std::array<T, Dim> g{};
-  double ramp_time = 0; ///< the body force's ramp, for the hydrostatic term
-  std::optional<HydrostaticField<Dim>> split;
+  double rho0 = 1000;           ///< the solid's rest density: A_w = sigma_w / rho0^2
+  BodyForce<T, Dim> body_force; ///< the run's: g(t) for the hydrostatic term, the split's p_h
   kernels::Backend backend = kernels::Backend::simd;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
-    const BodyForce<T, Dim> force{g, ramp_time, split};
     const double t = info.time + info.dt;
-    solid_wall_stress(cells, kernel, v, rho0, force.at(t), force.reference(t), backend, block);
+    solid_wall_stress(cells, kernel, v, rho0, body_force.at(t), body_force.reference(t), backend,
+                      block);
   }
 };
 
