@@ -129,6 +129,17 @@ def main():
     check(error[moving].max() < 0.01 * rho_g_H,
           f"with the split the settling pressure is hydrostatic within 1 % of rho g H "
           f"({100 * error[moving].max() / rho_g_H:.2f} %)")
+    # a study overlays its runs' monitors, one line per file
+    overlay = ["/usr/bin/python3", os.path.join(a.root, "tools/plot/biosph_plot.py"), "monitor"]
+    monitors = [os.path.join(a.work, "split_" + s, "example_3_1_monitor.csv")
+                for s in ("false", "true")]
+    png = os.path.join(a.work, "overlay.png")
+    r = run(overlay + monitors + ["--columns", "tip_displacement_y,biofilm_max_speed",
+                                  "--labels", "full p,split", "-o", png])
+    check(r.returncode == 0 and os.path.getsize(png) > 10000, "two monitors overlaid in one PNG")
+    r = run(overlay + monitors + ["--labels", "one", "-o", png])
+    check(r.returncode != 0 and "1 labels for 2 monitor files" in r.stderr,
+          "a label count that does not match the files is refused")
 
     # a short run of the Poiseuille case writes everything it promises
     case = os.path.join(a.root, "tools/cases/poiseuille.toml")

@@ -3,7 +3,8 @@
 matplotlib, h5py and numpy.
 
     biosph_plot.py snapshot SNAPSHOT.h5 [--field pressure] [--slice-axis z --slice-at 0.1] -o OUT.png
-    biosph_plot.py monitor MONITOR.csv [--columns kinetic_energy,max_speed] -o OUT.png
+    biosph_plot.py monitor MONITOR.csv [MONITOR.csv ...] [--columns kinetic_energy,max_speed]
+                   [--labels 3um,6um] -o OUT.png
     biosph_plot.py hydrostatic SNAPSHOT.h5 --rho 1000 --g 1 --depth 0.9 [--cut-x X] -o OUT.png
     biosph_plot.py flow SNAPSHOT.h5 -o OUT.png
     biosph_plot.py probe PROBE.csv [--column pressure] [--points 0,5] -o OUT.png
@@ -11,8 +12,9 @@ matplotlib, h5py and numpy.
                    (--force 2e-4 | --top-speed 2.5e-5) -o OUT.png
 
 snapshot: the particles coloured by a field (a vector field by its magnitude); for a 3D run,
-the particles within one spacing of a plane. monitor: time series from the monitor CSV, one
-panel per column (the tip displacement of a biofilm case: --columns tip_displacement_x).
+the particles within one spacing of a plane. monitor: time series from monitor CSVs, one
+panel per column (the tip displacement of a biofilm case: --columns tip_displacement_x) and one
+line per file, labelled by its directory unless --labels names them (a resolution study).
 hydrostatic: fluid pressure against depth with the analytic rho g (H - y); with --cut-x, a
 pressure map and a vertical cut through fluid and biofilm (the paper's Fig. 5).
 flow: the biofilm over the fluid's speed and streamlines (the paper's Fig. 6).
@@ -22,6 +24,7 @@ solution of VERIFICATION.md at each snapshot's time, and the L2 error in the leg
 """
 import argparse
 import csv
+import os
 import sys
 
 import matplotlib
@@ -80,26 +83,41 @@ def snapshot(args):
     fig.savefig(args.output, dpi=120)
 
 
-def monitor(args):
-    with open(args.file) as f:
+def read_monitor(path):
+    with open(path) as f:
         rows = list(csv.reader(f))
-    header, rows = rows[0], np.array(rows[1:], float)
+    return rows[0], np.array(rows[1:], float)
+
+
+def monitor(args):
+    """One panel per column, one line per monitor CSV (a resolution study overlays its runs)."""
+    runs = [(path, *read_monitor(path)) for path in args.files]
+    labels = args.labels.split(",") if args.labels else \
+        [os.path.basename(os.path.dirname(os.path.abspath(p))) for p in args.files]
+    if len(labels) != len(runs):
+        sys.exit(f"biosph_plot: {len(labels)} labels for {len(runs)} monitor files")
+    header = runs[0][1]
     names = [h.split(" [")[0] for h in header]
     cols = args.columns.split(",") if args.columns else [n for n in names[3:6]]
-    for c in cols:
-        if c not in names:
-            sys.exit(f"biosph_plot: {args.file} has no column '{c}' (it has: {', '.join(names)})")
+    for path, head, _ in runs:
+        have = [h.split(" [")[0] for h in head]
+        for c in cols:
+            if c not in have:
+                sys.exit(f"biosph_plot: {path} has no column '{c}' (it has: {', '.join(have)})")
     fig, axs = plt.subplots(len(cols), 1, figsize=(7, 2.4 * len(cols)), sharex=True,
                             squeeze=False)
     for ax, c in zip(axs[:, 0], cols):
-        i = names.index(c)
-        t, v = rows[:, 0], rows[:, i]
-        if c == "kinetic_energy" and np.any(v > 0):  # spans decades: log scale, zeros left out
-            t, v = t[v > 0], v[v > 0]
-            ax.set_yscale("log")
-        ax.plot(t, v)
-        ax.set_ylabel(header[i])
+        for (path, head, rows), label in zip(runs, labels):
+            i = [h.split(" [")[0] for h in head].index(c)
+            t, v = rows[:, 0], rows[:, i]
+            if c == "kinetic_energy" and np.any(v > 0):  # spans decades: log scale, no zeros
+                t, v = t[v > 0], v[v > 0]
+                ax.set_yscale("log")
+            ax.plot(t, v, label=label if len(runs) > 1 else None)
+        ax.set_ylabel(header[names.index(c)])
         ax.grid(alpha=0.3)
+    if len(runs) > 1:
+        axs[0, 0].legend(fontsize=8)
     axs[-1, 0].set_xlabel(header[0])
     fig.tight_layout()
     fig.savefig(args.output, dpi=120)
@@ -272,9 +290,10 @@ def main():
     s.add_argument("--size", type=float, default=4.0)
     s.add_argument("-o", "--output", required=True)
     s.set_defaults(run=snapshot)
-    m = sub.add_parser("monitor", help="time series from the monitor CSV")
-    m.add_argument("file")
+    m = sub.add_parser("monitor", help="time series from monitor CSVs, one line per file")
+    m.add_argument("files", nargs="+")
     m.add_argument("--columns")
+    m.add_argument("--labels", help="comma-separated, one per file (default: its directory)")
     m.add_argument("-o", "--output", required=True)
     m.set_defaults(run=monitor)
     h = sub.add_parser("hydrostatic", help="pressure against depth with rho g (H - y)")
