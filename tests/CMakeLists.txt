@@ -42,6 +42,11 @@ add_test(NAME tools.cli
     --biosph $<TARGET_FILE:biosph> --root ${PROJECT_SOURCE_DIR}
     --work ${CMAKE_CURRENT_BINARY_DIR}/cli-check)
 set_tests_properties(tools.cli PROPERTIES LABELS tools TIMEOUT 600)
+add_test(NAME tools.resolution_study
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_study.py
+    --biosph $<TARGET_FILE:biosph> --root ${PROJECT_SOURCE_DIR}
+    --work ${CMAKE_CURRENT_BINARY_DIR}/study-check)
+set_tests_properties(tools.resolution_study PROPERTIES LABELS tools TIMEOUT 600)
 
 # The installed package, consumed by a separate CMake project (tests/install).
 add_test(NAME install.consumer
