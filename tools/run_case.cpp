@@ -784,14 +784,16 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
     }
     if (c.max_steps > 0 && vv.steps() >= c.max_steps)
       break;
-    double dt = vv.suggest_dt(rule);
+    // The monitor reports the rule's step (Eq. 40), not the shortened last step before an
+    // output time, which would read as a step size the run never used.
+    last_dt = vv.suggest_dt(rule);
+    double dt = last_dt;
     double target = std::min({phase_end_time(), next_out, next_mon});
     if (chk_every > 0)
       target = std::min(target, next_chk);
     if (vv.time() + dt > target)
       dt = target - vv.time();
     vv.step(dt);
-    last_dt = dt;
     const double t = vv.time();
     bool phase_over =
         !c.phases.empty() && t >= phase_end_time() * (1 - 1e-12) && phase_end_time() < c.end_time;

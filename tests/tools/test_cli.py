@@ -102,6 +102,13 @@ def main():
     tip = [float(row[names.index("tip_displacement_y")]) for row in rows[1:]]
     check(len(tip) == 3 and all(np.isfinite(tip)) and max(abs(t) for t in tip) < 6e-7,
           f"example 3.1 monitor: the tip is tracked and stays within 0.1 dx while settling {tip}")
+    # dt is the rule's step: between two samples k steps cover the interval, k - 1 of them
+    # full ones and the last shortened to land on the sample (the shortened one is not shown)
+    t, steps, dt = ([float(row[names.index(n)]) for row in rows[1:]] for n in ("time", "step", "dt"))
+    spans = [(t[i] - t[i - 1], steps[i] - steps[i - 1], dt[i]) for i in range(1, len(t))]
+    check(spans and all(span / k * (1 - 1e-9) <= d and (k - 1) * d < span * (1 + 1e-9)
+                        for span, k, d in spans),
+          f"the monitor's dt is the rule's step, not the shortened last one: {spans}")
 
     # the hydrostatic split changes what the sums carry, not what the user reads: the
     # snapshots hold the full pressure, at t = 0 the same as without the split, and after 1 ms
