@@ -11,42 +11,27 @@ stops a run with exit 130 after writing the state at the interrupt and a checkpo
 2T equals a run to T, checkpoint, resume to 2T bit for bit; damaged, truncated and foreign
 checkpoints are refused with exit 2.
 """
-import argparse
 import csv
 import glob
 import os
 import shutil
 import signal
 import subprocess
-import sys
 import time
 import xml.etree.ElementTree as ET
 
 import h5py
 import numpy as np
 
-failures = []
-
-
-def check(cond, what):
-    print(("ok   " if cond else "FAIL ") + what, flush=True)
-    if not cond:
-        failures.append(what)
-
+from checks import arguments, check, finish
 
 def run(cmd, **kw):
     return subprocess.run(cmd, capture_output=True, text=True, **kw)
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--biosph", required=True)
-    ap.add_argument("--root", required=True)
-    ap.add_argument("--work", required=True)
-    a = ap.parse_args()
+    a = arguments()
     exe, cases = a.biosph, sorted(glob.glob(os.path.join(a.root, "tools/cases/*.toml")))
-    shutil.rmtree(a.work, ignore_errors=True)
-    os.makedirs(a.work)
 
     r = run([exe, "--help"])
     check(r.returncode == 0 and "run" in r.stdout and "check" in r.stdout, "biosph --help")
@@ -349,10 +334,7 @@ stop_when = "max_speed < 1e-9"
     else:
         check(False, "the state at the interrupt is written")
 
-    if failures:
-        print(f"{len(failures)} check(s) failed", file=sys.stderr)
-        sys.exit(1)
-    print("all CLI checks passed")
+    finish("CLI")
 
 
 if __name__ == "__main__":

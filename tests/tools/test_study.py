@@ -10,30 +10,15 @@ rho g H (epsilon = 0.3: at 6 um the case's 0.6 puts a row-by-row pressure patter
 the block's base, docs/fsi.md), tabulates the tip at the snapshot time both share, writes its
 report and plot; a second call reuses both finished runs and reports the same numbers.
 """
-import argparse
 import os
 import re
-import shutil
 import subprocess
-import sys
 
-failures = []
-
-
-def check(cond, what):
-    print(("ok   " if cond else "FAIL ") + what, flush=True)
-    if not cond:
-        failures.append(what)
+from checks import arguments, check, finish
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--biosph", required=True)
-    ap.add_argument("--root", required=True)
-    ap.add_argument("--work", required=True)
-    a = ap.parse_args()
-    shutil.rmtree(a.work, ignore_errors=True)
-    os.makedirs(a.work)
+    a = arguments()
     study = ["/usr/bin/python3", os.path.join(a.root, "tools/studies/example_3_1_resolution.py"),
              "--biosph", a.biosph, "--threads", "1"]
 
@@ -72,10 +57,7 @@ def main():
           "a second call reuses both finished runs")
     check(os.path.exists(report) and open(report).read() == first, "and reports the same numbers")
 
-    if failures:
-        print(f"{len(failures)} check(s) failed", file=sys.stderr)
-        sys.exit(1)
-    print("all study checks passed")
+    finish("study")
 
 
 if __name__ == "__main__":
