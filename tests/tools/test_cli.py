@@ -25,6 +25,7 @@ import numpy as np
 
 from checks import arguments, check, finish
 
+
 def run(cmd, **kw):
     return subprocess.run(cmd, capture_output=True, text=True, **kw)
 

@@ -6,9 +6,9 @@ python3 (/usr/bin/python3), which has h5py and numpy.
     example_3_1_resolution.py --dx 3e-6 1.5e-6 --end-time 3 --out runs/study
                               [--biosph build/tools/biosph] [--threads 2] [--set key=value ...]
 
-Each spacing runs in OUT/dx_<um>um. A run that finished (to the same end time) is reused, and
-one that was stopped with a checkpoint is resumed, so a long study can go on over several
-sittings. Then, for each spacing:
+Each spacing runs in OUT/dx_<um>um. A run that finished (same case, end time and overrides)
+is reused, and one that was stopped with a checkpoint is resumed, so a long study can go on
+over several sittings. Then, for each spacing:
 
 - the settled pressure: the largest |p - rho g (H - y)| over every fluid and block particle
   in the channel (y > 0: the anchored root below is in the wall's place), corners included,
@@ -54,7 +54,8 @@ def ensure_run(args, dx):
     """Runs, resumes or reuses the run at spacing dx; returns how it ended."""
     d = run_dir(args.out, dx)
     marker = os.path.join(d, "study_finished.txt")
-    wanted = f"end_time {args.end_time!r} sets {args.set!r}\n"
+    # what decides the result: a run of another case, end time or overrides is not reused
+    wanted = f"case {os.path.abspath(args.case)} end_time {args.end_time!r} sets {args.set!r}\n"
     if os.path.exists(marker) and open(marker).readline() == wanted:
         print(f"== dx = {dx:g} m: reusing the finished run in {d}", flush=True)
         return open(marker).read().splitlines()[1]
@@ -110,9 +111,8 @@ def settled_pressure_error(d, settled_time):
 
 
 def tip_at(monitor, t):
+    """The tip at sample time t (one of the times every run shares)."""
     i = int(np.argmin(np.abs(monitor["time"] - t)))
-    if abs(monitor["time"][i] - t) > 1e-9:
-        return None
     return monitor["tip_displacement_x"][i], monitor["tip_displacement_y"][i]
 
 
