@@ -63,14 +63,12 @@ struct Lattice3 {
   }
 
   void count_pairs() {
-    std::array<typename CellList<T, 3>::Range, 27> ranges;
     const double c2 = double(cells.cutoff()) * double(cells.cutoff());
     for (std::size_t k = 0; k < cells.cell_count(); ++k) {
-      const int nr = cells.neighbour_ranges(k, ranges);
       const auto [first, last] = cells.cell_particles(k);
       for (auto a = first; a < last; ++a)
-        for (int q = 0; q < nr; ++q)
-          for (auto b = ranges[q].begin; b < ranges[q].end; ++b) {
+        for (const auto& range : cells.neighbour_ranges(k))
+          for (auto b = range.begin; b < range.end; ++b) {
             double r2 = 0;
             for (int d = 0; d < 3; ++d) {
               const double dx = double(buf.template span<field::Position>(d)[a]) -

@@ -92,7 +92,7 @@ const Permutation& CellList<T, Dim>::sort(std::array<std::span<T>, Dim> position
 }
 
 template <Real T, int Dim>
-void CellList<T, Dim>::commit(std::uint64_t generation) {
+void CellList<T, Dim>::commit(std::uint64_t generation, const ParallelFor& parallel) {
   for (const auto& cell : occupied_) { // reset only what the last build touched
     const std::size_t l = linear_index(cell.coords);
     cell_begin_[l] = cell_end_[l] = 0;
@@ -112,6 +112,12 @@ void CellList<T, Dim>::commit(std::uint64_t generation) {
     occupied_.push_back(cell);
     i = j;
   }
+  stencil_ranges_.resize(occupied_.size() * max_ranges);
+  stencil_count_.resize(occupied_.size());
+  parallel(occupied_.size(), [this](std::size_t begin, std::size_t end) {
+    for (std::size_t k = begin; k < end; ++k)
+      stencil_count_[k] = std::uint8_t(build_stencil(k, stencil_ranges_.data() + k * max_ranges));
+  });
   generation_ = generation;
   committed_ = true;
 }
@@ -122,7 +128,7 @@ void CellList<T, Dim>::rebuild(ParticleBuffer<T, Dim>& particles, const Parallel
   for (int a = 0; a < Dim; ++a)
     x[a] = particles.template span<field::Position>(a);
   particles.apply(sort(x, parallel), parallel);
-  commit(particles.generation());
+  commit(particles.generation(), parallel);
 }
 
 template class CellList<float, 2>;

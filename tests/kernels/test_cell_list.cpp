@@ -65,19 +65,19 @@ template <class T, int Dim>
 std::vector<Neighbour<Dim>> from_cells(const CellList<T, Dim>& cells,
                                        const ParticleBuffer<T, Dim>& buf) {
   std::vector<Neighbour<Dim>> out;
-  std::array<typename CellList<T, Dim>::Range, CellList<T, Dim>::max_ranges> ranges;
   const auto& g = cells.spec();
   for (std::size_t k = 0; k < cells.cell_count(); ++k) {
-    const int nr = cells.neighbour_ranges(k, ranges);
+    const auto ranges = cells.neighbour_ranges(k);
+    REQUIRE(ranges.size() <= std::size_t(CellList<T, Dim>::max_ranges));
     const auto [first, last] = cells.cell_particles(k);
     for (std::uint32_t a = first; a < last; ++a)
-      for (int q = 0; q < nr; ++q)
-        for (std::uint32_t b = ranges[q].begin; b < ranges[q].end; ++b) {
+      for (const auto& range : ranges)
+        for (std::uint32_t b = range.begin; b < range.end; ++b) {
           std::array<int, Dim> img{};
           for (int d = 0; d < Dim; ++d) {
             const double len = double(g.upper[d]) - double(g.lower[d]);
-            img[d] = int(std::lround(double(ranges[q].shift[d]) / len));
-            REQUIRE(std::abs(double(ranges[q].shift[d]) - img[d] * len) < 1e-6 * len);
+            img[d] = int(std::lround(double(range.shift[d]) / len));
+            REQUIRE(std::abs(double(range.shift[d]) - img[d] * len) < 1e-6 * len);
           }
           if (distance2(buf, g, a, b, img) < double(g.cutoff) * double(g.cutoff))
             out.emplace_back(a, b, img);
@@ -246,12 +246,11 @@ TEST_CASE("cell list: a table restored from saved keys equals the one they came 
   CellList<double, 3> restored(set.grid);
   restored.restore(keys, buf.generation());
   REQUIRE(restored.cell_count() == cells.cell_count());
-  std::array<CellList<double, 3>::Range, CellList<double, 3>::max_ranges> a, b;
   for (std::size_t k = 0; k < cells.cell_count(); ++k) {
     CHECK(restored.cell_particles(k) == cells.cell_particles(k));
-    const int na = cells.neighbour_ranges(k, a), nb = restored.neighbour_ranges(k, b);
-    REQUIRE(na == nb);
-    for (int q = 0; q < na; ++q) {
+    const auto a = cells.neighbour_ranges(k), b = restored.neighbour_ranges(k);
+    REQUIRE(a.size() == b.size());
+    for (std::size_t q = 0; q < a.size(); ++q) {
       CHECK(a[q].begin == b[q].begin);
       CHECK(a[q].end == b[q].end);
     }

@@ -1,8 +1,10 @@
 #pragma once
 // Uniform cell grid with particles sorted by the Morton key of their cell and a CSR table of
 // each cell's contiguous particle range (DESIGN.md "Neighbourhood"). The stencil of a cell is
-// returned as a short list of contiguous particle ranges, each with the periodic shift of its
-// image; ranges that are adjacent in memory are merged so the SIMD driver sees long runs.
+// a short list of contiguous particle ranges, each with the periodic shift of its image;
+// ranges that are adjacent in memory are merged so the SIMD driver sees long runs. The lists
+// are built once per commit: every pass of every step between two rebuilds reads them
+// (building them in each pass cost 14 % of the example 3.1 step, docs/kernels.md).
 
 #include "biosph/kernels/parallel_for.hpp"
 #include "biosph/kernels/particle_buffer.hpp"
@@ -49,12 +51,12 @@ struct NeighbourRange {
 
 /// What a loop driver needs from a neighbourhood (DESIGN.md): a host grid can model it too.
 template <class N>
-concept NeighbourProvider =
-    requires(const N& n, std::size_t k,
-             std::array<NeighbourRange<typename N::real_type, N::dim>, N::max_ranges>& out) {
+concept NeighbourProvider = requires(const N& n, std::size_t k) {
   { n.cell_count() } -> std::convertible_to<std::size_t>;
   { n.cell_particles(k) } -> std::convertible_to<std::pair<std::uint32_t, std::uint32_t>>;
-  { n.neighbour_ranges(k, out) } -> std::convertible_to<int>;
+  {
+    n.neighbour_ranges(k)
+    } -> std::convertible_to<std::span<const NeighbourRange<typename N::real_type, N::dim>>>;
   { n.cutoff() } -> std::convertible_to<typename N::real_type>;
   n.check(std::uint64_t{});
 };
@@ -80,8 +82,10 @@ class CellList {
   /// The keys are computed in chunks that `parallel` may run concurrently.
   const Permutation& sort(std::array<std::span<T>, Dim> positions,
                           const ParallelFor& parallel = serial_for);
-  /// Step 2: builds the cell table for the sorted order, valid for arrays of `generation`.
-  void commit(std::uint64_t generation);
+  /// Step 2: builds the cell table and every cell's stencil for the sorted order, valid for
+  /// arrays of `generation`; the stencils are built in chunks of cells that `parallel` may run
+  /// concurrently.
+  void commit(std::uint64_t generation, const ParallelFor& parallel = serial_for);
   /// sort + apply to every field of the buffer + commit.
   void rebuild(ParticleBuffer<T, Dim>& particles, const ParallelFor& parallel = serial_for);
 
@@ -120,8 +124,10 @@ class CellList {
     return occupied_[k].coords;
   }
   /// The stencil (3^Dim cells, periodic images included) of the k-th non-empty cell as merged
-  /// contiguous ranges; returns how many of out were filled.
-  int neighbour_ranges(std::size_t k, std::array<Range, max_ranges>& out) const;
+  /// contiguous ranges (at most max_ranges), ordered by image and then by particle index.
+  std::span<const Range> neighbour_ranges(std::size_t k) const {
+    return {stencil_ranges_.data() + k * max_ranges, stencil_count_[k]};
+  }
 
   /// Particles inside a cell are ordered by a finer Morton grid of this many sub-cells per
   /// cell edge (2^sub_cell_bits).
@@ -133,6 +139,7 @@ class CellList {
     std::uint32_t begin, end;
     std::array<std::uint32_t, Dim> coords;
   };
+  int build_stencil(std::size_t k, Range* out) const;
   std::size_t linear_index(const std::array<std::uint32_t, Dim>& c) const {
     std::size_t l = 0;
     for (int a = Dim - 1; a >= 0; --a)
@@ -148,12 +155,17 @@ class CellList {
   std::vector<std::uint64_t> keys_, sorted_keys_;
   std::vector<std::uint32_t> cell_begin_, cell_end_; // by linear cell index, all cells
   std::vector<Occupied> occupied_;
+  // Occupied cell k's stencil: stencil_count_[k] ranges from stencil_ranges_[k * max_ranges].
+  // A slot of max_ranges per cell (about 30 bytes a particle at h = 1.3-1.5 dx) lets commit
+  // fill them in parallel.
+  std::vector<Range> stencil_ranges_;
+  std::vector<std::uint8_t> stencil_count_;
   std::uint64_t generation_ = 0;
   bool committed_ = false;
 };
 
 template <Real T, int Dim>
-int CellList<T, Dim>::neighbour_ranges(std::size_t k, std::array<Range, max_ranges>& out) const {
+int CellList<T, Dim>::build_stencil(std::size_t k, Range* out) const {
   const auto& c = occupied_[k].coords;
   std::array<int, max_ranges> image{}; // which periodic image, for merging like with like
   int count = 0;

@@ -162,17 +162,15 @@ void gather_scalar(const Cells& cells, const std::type_identity_t<PositionArrays
   constexpr int terms = Eval::terms;
   const T cutoff2 = cells.cutoff() * cells.cutoff();
   const Broadcast<T> ld;
-  std::array<typename Cells::Range, Cells::max_ranges> ranges;
   for (std::size_t k = block.begin; k < block.end; ++k) {
-    const int n_ranges = cells.neighbour_ranges(k, ranges);
+    const auto ranges = cells.neighbour_ranges(k);
     const auto [first, last] = cells.cell_particles(k);
     for (std::size_t a = first; a < last; ++a) {
       if (!wants_particle(eval, a))
         continue;
       const auto side_a = eval.load(a, ld);
       std::array<T, terms> sum{};
-      for (int q = 0; q < n_ranges; ++q) {
-        const auto& range = ranges[q];
+      for (const auto& range : ranges) {
         std::array<T, Dim> xa;
         for (int d = 0; d < Dim; ++d)
           xa[d] = x[d][a] - range.shift[d];
@@ -207,9 +205,8 @@ void gather_simd(const Cells& cells, const std::type_identity_t<PositionArrays<T
   const B cutoff2(cells.cutoff() * cells.cutoff());
   const Broadcast<B> broadcast;
   const Consecutive<B> consecutive;
-  std::array<typename Cells::Range, Cells::max_ranges> ranges;
   for (std::size_t k = block.begin; k < block.end; ++k) {
-    const int n_ranges = cells.neighbour_ranges(k, ranges);
+    const auto ranges = cells.neighbour_ranges(k);
     const auto [first, last] = cells.cell_particles(k);
     for (std::size_t a = first; a < last; ++a) {
       if (!wants_particle(eval, a))
@@ -217,8 +214,7 @@ void gather_simd(const Cells& cells, const std::type_identity_t<PositionArrays<T
       const auto side_a = eval.load(a, broadcast);
       std::array<B, terms> acc;
       acc.fill(B(T(0)));
-      for (int q = 0; q < n_ranges; ++q) {
-        const auto& range = ranges[q];
+      for (const auto& range : ranges) {
         std::array<B, Dim> xa;
         for (int d = 0; d < Dim; ++d)
           xa[d] = B(x[d][a] - range.shift[d]);
