@@ -4,7 +4,9 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdint>
 #include <random>
 #include <vector>
 
@@ -282,6 +284,25 @@ TEST_CASE_TEMPLATE("SIMD driver == scalar driver (1e-12 double, 1e-5 float, norm
     compare_backends<T, 2>(false, shape);
     compare_backends<T, 2>(true, shape);
   }
+}
+
+TEST_CASE("a batch of bytes (phase tags) loads as the doubles of its bytes, every value and "
+          "offset") {
+  // The SIMD drivers read the phase tags through Consecutive, which widens bytes by its own
+  // route for double batches (simd.hpp, widen_bytes); the oracle is the plain conversion.
+  using B = xsimd::batch<double>;
+  std::vector<std::uint8_t> bytes(256 + B::size);
+  for (std::size_t i = 0; i < bytes.size(); ++i)
+    bytes[i] = std::uint8_t((i * 167 + 13) % 256); // every value 0..255 within 256 entries
+  const Consecutive<B> load;
+  std::size_t mismatches = 0;
+  for (std::size_t k = 0; k + B::size <= bytes.size(); ++k) {
+    alignas(64) std::array<double, B::size> lanes;
+    load(bytes.data(), k).store_aligned(lanes.data());
+    for (std::size_t l = 0; l < B::size; ++l)
+      mismatches += lanes[l] != double(bytes[k + l]);
+  }
+  CHECK(mismatches == 0);
 }
 
 TEST_CASE_TEMPLATE("sort, compute, unsort == compute on the unsorted particles (brute force)", T,

@@ -107,7 +107,10 @@ struct Consecutive {
   using value_type = V;
   template <class T>
   V operator()(const T* p, std::size_t k) const {
-    return V::load_unaligned(p + k);
+    if constexpr (std::same_as<T, std::uint8_t> && std::same_as<scalar_t<V>, double>)
+      return widen_bytes<V>(p + k); // phase tags: xsimd's own conversion is slow (simd.hpp)
+    else
+      return V::load_unaligned(p + k);
   }
 };
 

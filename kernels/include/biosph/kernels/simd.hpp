@@ -7,9 +7,12 @@
 #include <xsimd/xsimd.hpp>
 
 #include <array>
+#include <bit>
 #include <cmath>
 #include <concepts>
 #include <cstddef>
+#include <cstdint>
+#include <cstring>
 #include <type_traits>
 
 #if defined(__AVX512F__)
@@ -142,6 +145,23 @@ inline B lane_iota() {
   for (std::size_t k = 0; k < B::size; ++k)
     v[k] = T(k);
   return B::load_aligned(v.data());
+}
+
+/// Lanes hold double(p[0]), ..., double(p[size - 1]): bytes (the phase tags) as a batch of
+/// doubles. xsimd 8.1 converts a byte load lane by lane through a buffer (std::copy, then a
+/// vector load): 11 % of the instructions of the example 3.1 step, whose passes read every
+/// neighbour's phase. Here the bytes come in one integer load, each lane shifts its own byte
+/// down, and the 2^52 mantissa trick makes it a double exactly (a byte is far below 2^52).
+template <class B>
+requires std::same_as<typename B::value_type, double>
+inline B widen_bytes(const std::uint8_t* p) {
+  static_assert(B::size <= 8 && std::endian::native == std::endian::little);
+  using U = xsimd::batch<std::uint64_t, typename B::arch_type>;
+  std::uint64_t word = 0;
+  std::memcpy(&word, p, B::size); // byte k in bits [8k, 8k + 8)
+  const U byte = (U(word) >> (lane_iota<U>() * U(8))) & U(0xff);
+  constexpr double two52 = 4503599627370496.0; // its bit pattern is 0x4330000000000000
+  return xsimd::bitwise_cast<B>(byte | U(0x4330000000000000)) - B(two52);
 }
 
 /// Name of the instruction set that batch type A targets (for benchmark labels and `info`).
