@@ -7,7 +7,6 @@
 #include <xsimd/xsimd.hpp>
 
 #include <array>
-#include <bit>
 #include <cmath>
 #include <concepts>
 #include <cstddef>
@@ -15,7 +14,7 @@
 #include <cstring>
 #include <type_traits>
 
-#if defined(__AVX512F__)
+#if defined(__AVX2__) || defined(__AVX512F__)
 #include <immintrin.h>
 #endif
 
@@ -149,19 +148,28 @@ inline B lane_iota() {
 
 /// Lanes hold double(p[0]), ..., double(p[size - 1]): bytes (the phase tags) as a batch of
 /// doubles. xsimd 8.1 converts a byte load lane by lane through a buffer (std::copy, then a
-/// vector load): 11 % of the instructions of the example 3.1 step, whose passes read every
-/// neighbour's phase. Here the bytes come in one integer load, each lane shifts its own byte
-/// down, and the 2^52 mantissa trick makes it a double exactly (a byte is far below 2^52).
+/// vector load), which the FSI passes, reading every neighbour's phase, pay in every batch: 11 %
+/// of the instructions of the example 3.1 step. On AVX2 and AVX-512 the bytes are widened to
+/// int32 lanes and converted in two instructions; elsewhere xsimd's path stays.
 template <class B>
 requires std::same_as<typename B::value_type, double>
 inline B widen_bytes(const std::uint8_t* p) {
-  static_assert(B::size <= 8 && std::endian::native == std::endian::little);
-  using U = xsimd::batch<std::uint64_t, typename B::arch_type>;
-  std::uint64_t word = 0;
-  std::memcpy(&word, p, B::size); // byte k in bits [8k, 8k + 8)
-  const U byte = (U(word) >> (lane_iota<U>() * U(8))) & U(0xff);
-  constexpr double two52 = 4503599627370496.0; // its bit pattern is 0x4330000000000000
-  return xsimd::bitwise_cast<B>(byte | U(0x4330000000000000)) - B(two52);
+  using A = typename B::arch_type;
+#if defined(__AVX512F__)
+  if constexpr (std::is_base_of_v<xsimd::avx512f, A>) {
+    std::int64_t word;
+    std::memcpy(&word, p, sizeof word); // 8 lanes, 8 bytes
+    return B(_mm512_cvtepi32_pd(_mm256_cvtepu8_epi32(_mm_cvtsi64_si128(word))));
+  }
+#endif
+#if defined(__AVX2__)
+  if constexpr (std::is_base_of_v<xsimd::avx2, A>) {
+    std::int32_t word;
+    std::memcpy(&word, p, sizeof word); // 4 lanes, 4 bytes
+    return B(_mm256_cvtepi32_pd(_mm_cvtepu8_epi32(_mm_cvtsi32_si128(word))));
+  }
+#endif
+  return B::load_unaligned(p);
 }
 
 /// Name of the instruction set that batch type A targets (for benchmark labels and `info`).
