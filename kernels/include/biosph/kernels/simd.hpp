@@ -154,16 +154,15 @@ inline B lane_iota() {
 template <class B>
 requires std::same_as<typename B::value_type, double>
 inline B widen_bytes(const std::uint8_t* p) {
-  using A = typename B::arch_type;
 #if defined(__AVX512F__)
-  if constexpr (std::is_base_of_v<xsimd::avx512f, A>) {
+  if constexpr (std::is_base_of_v<xsimd::avx512f, typename B::arch_type>) {
     std::int64_t word;
     std::memcpy(&word, p, sizeof word); // 8 lanes, 8 bytes
     return B(_mm512_cvtepi32_pd(_mm256_cvtepu8_epi32(_mm_cvtsi64_si128(word))));
   }
 #endif
 #if defined(__AVX2__)
-  if constexpr (std::is_base_of_v<xsimd::avx2, A>) {
+  if constexpr (std::is_base_of_v<xsimd::avx2, typename B::arch_type>) {
     std::int32_t word;
     std::memcpy(&word, p, sizeof word); // 4 lanes, 4 bytes
     return B(_mm256_cvtepi32_pd(_mm_cvtepu8_epi32(_mm_cvtsi32_si128(word))));
