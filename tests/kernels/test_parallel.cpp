@@ -74,8 +74,16 @@ TEST_CASE_TEMPLATE("a rebuild split across threads equals the serial rebuild, bi
   biosph::graph::ThreadLimit limit(2);
   b.rebuild(parallel, biosph::graph::parallel_chunks(100)); // many small chunks
   REQUIRE(a.cell_count() == b.cell_count());
-  for (std::size_t k = 0; k < a.cell_count(); ++k)
+  std::size_t stencil_mismatches = 0; // the stencils are built in the same chunks
+  for (std::size_t k = 0; k < a.cell_count(); ++k) {
     REQUIRE(a.cell_particles(k) == b.cell_particles(k));
+    const auto ra = a.neighbour_ranges(k), rb = b.neighbour_ranges(k);
+    REQUIRE(ra.size() == rb.size());
+    for (std::size_t q = 0; q < ra.size(); ++q)
+      stencil_mismatches +=
+          ra[q].begin != rb[q].begin || ra[q].end != rb[q].end || ra[q].shift != rb[q].shift;
+  }
+  CHECK(stencil_mismatches == 0);
   auto same = [&](auto tag, int comps) {
     for (int c = 0; c < comps; ++c) {
       auto x = serial.template span<decltype(tag)>(c);

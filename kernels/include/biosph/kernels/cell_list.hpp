@@ -4,7 +4,8 @@
 // a short list of contiguous particle ranges, each with the periodic shift of its image;
 // ranges that are adjacent in memory are merged so the SIMD driver sees long runs. The lists
 // are built once per commit: every pass of every step between two rebuilds reads them
-// (building them in each pass cost 14 % of the example 3.1 step, docs/kernels.md).
+// (building them in each pass was 14 % of the example 3.1 step's instructions,
+// docs/kernels.md).
 
 #include "biosph/kernels/parallel_for.hpp"
 #include "biosph/kernels/particle_buffer.hpp"
