@@ -125,6 +125,10 @@ Setup<T, Dim> make_setup(const io::Case& c) {
   sm.solid.stress_epsilon = c.stress_epsilon;
   sm.solid.stress_exponent = c.stress_exponent;
   sm.solid.correct_gradient = c.correct_gradient;
+  sm.solid.formulation = c.formulation == "total_lagrangian"
+                             ? physics::SolidFormulation::total_lagrangian
+                             : physics::SolidFormulation::updated_lagrangian;
+  sm.solid.hourglass = c.hourglass;
   // one discretisation for both models
   static_cast<graph::Discretisation<T, Dim>&>(sm) =
       static_cast<const graph::Discretisation<T, Dim>&>(m);
@@ -478,9 +482,19 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
   const auto rule = s.time_step_rule(c.time_step_safety);
   // what the hydrostatic split takes off the stored pressures now, given back in the output
   auto reference = [&] { return s.model.body_force().reference(vv.time()); };
-  if (opt.progress && s.has_solid)
+  if (opt.progress && s.has_solid) {
     for (const auto& w : s.solid.solid.warnings(Dim))
       *opt.progress << "warning: " << w << "\n";
+    // The total-Lagrangian sums take solid neighbours only: a solid that no anchored particles
+    // hold falls through the walls.
+    auto any = [&](auto pred) { return std::any_of(c.geometry.begin(), c.geometry.end(), pred); };
+    if (c.formulation == "total_lagrangian" &&
+        any([](const io::GeometryItem& g) { return g.type == "walls"; }) &&
+        !any([](const io::GeometryItem& g) { return g.anchored && g.phase == "biofilm"; }))
+      *opt.progress << "warning: solid.formulation = \"total_lagrangian\": walls do not act on "
+                       "the solid and no biofilm [[geometry]] is anchored (anchored = true), so "
+                       "nothing holds it against the walls (docs/solid.md)\n";
+  }
 
   const double out_every = c.output_every > 0 ? c.output_every : c.end_time;
   const double mon_every = c.monitor_every > 0 ? c.monitor_every : out_every;

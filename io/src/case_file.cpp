@@ -28,7 +28,8 @@ const std::map<std::string, std::vector<std::string>>& schema() {
       {"solid",
        {"density", "youngs_modulus", "shear_modulus", "poisson_ratio", "max_poisson_ratio", "plane",
         "alpha", "beta", "artificial_stress", "stress_epsilon", "stress_exponent",
-        "correct_gradient", "reference_pressure", "viscous_coupling", "interface_acceleration"}},
+        "correct_gradient", "reference_pressure", "viscous_coupling", "interface_acceleration",
+        "formulation", "hourglass"}},
       {"forces", {"gravity", "body_force", "ramp_time", "hydrostatic_split"}},
       {"run", {"end_time", "time_step_safety", "skin", "max_steps"}},
       {"output", {"directory", "every", "fields", "monitor_every", "checkpoint_every"}},
@@ -576,6 +577,11 @@ Case parse_case(const std::string& text, const std::string& file,
   num("solid", "stress_epsilon", c.stress_epsilon);
   if (c.stress_epsilon < 0)
     r.fail(get("solid", "stress_epsilon"), "solid.stress_epsilon", "must be >= 0");
+  str("solid", "formulation", c.formulation);
+  one_of("solid", "formulation", c.formulation, {"updated_lagrangian", "total_lagrangian"});
+  num("solid", "hourglass", c.hourglass);
+  if (!(c.hourglass >= 0))
+    r.fail(get("solid", "hourglass"), "solid.hourglass", "must be >= 0");
   if (const auto* n = get("solid", "stress_exponent")) {
     const auto e = r.integer(*n, "solid.stress_exponent");
     if (e < 1 || e > 12)
@@ -862,6 +868,8 @@ std::string Case::describe() const {
     << "solid.stress_epsilon = " << fmt_double(stress_epsilon) << "\n"
     << "solid.stress_exponent = " << stress_exponent << "\n"
     << "solid.correct_gradient = " << (correct_gradient ? "true" : "false") << "\n"
+    << "solid.formulation = \"" << formulation << "\"\n"
+    << "solid.hourglass = " << fmt_double(hourglass) << "\n"
     << "solid.reference_pressure = \"" << reference_pressure << "\"\n"
     << "solid.viscous_coupling = " << (viscous_coupling ? "true" : "false") << "\n"
     << "solid.interface_acceleration = " << (interface_acceleration ? "true" : "false") << "\n"

@@ -54,6 +54,8 @@ artificial_stress = false
 stress_epsilon = 0.2
 stress_exponent = 3
 correct_gradient = false
+formulation = "total_lagrangian"
+hourglass = 0.05
 reference_pressure = "none"
 viscous_coupling = false
 interface_acceleration = false
@@ -223,6 +225,8 @@ TEST_CASE("case file: every documented key is read into its value") {
   CHECK(c.stress_epsilon == 0.2);
   CHECK(c.stress_exponent == 3);
   CHECK_FALSE(c.correct_gradient);
+  CHECK(c.formulation == "total_lagrangian");
+  CHECK(c.hourglass == 0.05);
   CHECK(c.initial_pressure == "hydrostatic");
   CHECK(c.reference_pressure == "none");
   CHECK_FALSE(c.viscous_coupling);

@@ -37,10 +37,10 @@ struct CantileverResult {
 // Gray, Monaghan & Swift (2001): L = 0.2, H = 0.02, rho = 1000, E = 2e6, nu = 0.3975, clamped
 // at x = 0 by three prescribed columns (x in [-3 dx, 0)), first bending mode kL = 1.875, plane
 // strain, alpha = beta = 1 as in the original. Runs `periods` analytic periods.
-CantileverResult run_cantilever(int across, double v_f, bool artificial_stress, double periods,
-                                bool correct_gradient = true,
-                                double h_over_dx = kernels::default_h_over_dx,
-                                double stress_epsilon = 0.3) {
+CantileverResult run_cantilever(
+    int across, double v_f, bool artificial_stress, double periods, bool correct_gradient = true,
+    double h_over_dx = kernels::default_h_over_dx, double stress_epsilon = 0.3,
+    physics::SolidFormulation formulation = physics::SolidFormulation::updated_lagrangian) {
   const double L = 0.2, H = 0.02, rho = 1000, E = 2e6, nu = 0.3975, kL = 1.875;
   const double dx = H / across;
   graph::SolidModel<double, 2> m;
@@ -52,6 +52,7 @@ CantileverResult run_cantilever(int across, double v_f, bool artificial_stress, 
   m.solid.artificial_stress = artificial_stress;
   m.solid.stress_epsilon = stress_epsilon;
   m.solid.correct_gradient = correct_gradient;
+  m.solid.formulation = formulation;
   m.dx = dx;
   m.h_over_dx = h_over_dx;
   m.skin = 0.1 * dx;
@@ -142,15 +143,23 @@ TEST_CASE("oscillating cantilever plate (Gray et al. 2001), 8 across: oscillates
 
 // The tensile instability (Gray et al. 2001, sec. 5): at V_f = 0.05 the outer fibres go into
 // strong tension; without the artificial stress particles there clump (measured: closest pair
-// 0.058 dx after 2.3 periods at 8 across), with it they stay apart (0.67 dx).
+// 0.058 dx after 2.3 periods at 8 across), with it they stay apart (0.67 dx). The
+// total-Lagrangian solid keeps its reference neighbours and needs no artificial stress
+// (measured: 0.95 dx).
 TEST_CASE("cantilever at V_f = 0.05: without artificial stress particles clump (the tensile "
-          "instability), with it they do not") {
+          "instability), with it or with the total-Lagrangian sums they do not") {
   const auto off = run_cantilever(8, 0.05, false, 2.3);
   const auto on = run_cantilever(8, 0.05, true, 2.3);
-  MESSAGE("V_f = 0.05, 8 across: closest pair " << off.closest_pair << " dx without, "
-                                                << on.closest_pair << " dx with artificial stress");
+  const auto reference = run_cantilever(8, 0.05, false, 2.3, true, kernels::default_h_over_dx, 0.3,
+                                        physics::SolidFormulation::total_lagrangian);
+  MESSAGE("V_f = 0.05, 8 across: closest pair "
+          << off.closest_pair << " dx without, " << on.closest_pair
+          << " dx with artificial stress, " << reference.closest_pair
+          << " dx total-Lagrangian without; tip amplitude " << reference.amplitude << " m");
   CHECK(off.closest_pair < 0.2);
   CHECK(on.closest_pair > 0.5);
+  CHECK(reference.closest_pair > 0.8);
+  CHECK(reference.amplitude < 2 * 0.117); // bounded: twice the updated-Lagrangian amplitude
 }
 
 // The 5 % check (the solid issue) at 24 particles across with h = 1.2 dx: measured +4.6 %
@@ -166,17 +175,32 @@ TEST_CASE("cantilever period within 5 % of the thin-plate value: 24 across, h = 
   CHECK(r.closest_pair > 0.5);
 }
 
+// The same 5 % check with the total-Lagrangian sums at the default h = 1.5 dx: measured +4.0 %
+// at 16 across (+6.1 % at 12; docs/solid.md, "Total-Lagrangian solid"), closest pair 0.97 dx.
+TEST_CASE("total-Lagrangian cantilever period within 5 % of the thin-plate value: 16 across") {
+  const auto r = run_cantilever(16, 0.01, false, 2.3, true, kernels::default_h_over_dx, 0.3,
+                                physics::SolidFormulation::total_lagrangian);
+  MESSAGE("total-Lagrangian cantilever, 16 across: "
+          << r.particles << " particles, " << r.steps << " steps; period " << r.period
+          << " s against " << r.analytic << " s (" << 100 * (r.period / r.analytic - 1)
+          << " %), closest pair " << r.closest_pair << " dx");
+  CHECK(r.period == doctest::Approx(r.analytic).epsilon(0.05));
+  CHECK(r.closest_pair > 0.8);
+}
+
 // Knobs: ACROSS (particles across H, default 8), VF (V_f, default 0.01), NOAS=1 (artificial
 // stress off), PLAIN=1 (the paper's uncorrected gradients), HDX (h/dx, default
-// 1.5), EPS (e of Eq. 33, default 0.3).
+// 1.5), EPS (e of Eq. 33, default 0.3), TL=1 (the total-Lagrangian sums).
 TEST_CASE("resolution study: cantilever (run by hand: --no-skip)" * doctest::skip()) {
   const int across = std::getenv("ACROSS") ? std::atoi(std::getenv("ACROSS")) : 8;
   const double v_f = std::getenv("VF") ? std::atof(std::getenv("VF")) : 0.01;
   const double h_over_dx =
       std::getenv("HDX") ? std::atof(std::getenv("HDX")) : kernels::default_h_over_dx;
   const double eps = std::getenv("EPS") ? std::atof(std::getenv("EPS")) : 0.3;
-  const auto r =
-      run_cantilever(across, v_f, !std::getenv("NOAS"), 2.3, !std::getenv("PLAIN"), h_over_dx, eps);
+  const auto formulation = std::getenv("TL") ? physics::SolidFormulation::total_lagrangian
+                                             : physics::SolidFormulation::updated_lagrangian;
+  const auto r = run_cantilever(across, v_f, !std::getenv("NOAS"), 2.3, !std::getenv("PLAIN"),
+                                h_over_dx, eps, formulation);
   MESSAGE("cantilever, " << across << " across: period " << r.period << " s against " << r.analytic
                          << " s (" << 100 * (r.period / r.analytic - 1) << " %), amplitude "
                          << r.amplitude << ", closest pair " << r.closest_pair << " dx");
@@ -345,65 +369,77 @@ TEST_CASE("uniaxial tension of a block: the stress-strain slope is the Young mod
 }
 
 TEST_CASE("free body: total momentum is conserved to round-off, angular momentum to a stated "
-          "tolerance") {
+          "tolerance, in both formulations") {
   // A 2D block with random velocities (1 % of c0) and a random deviatoric pre-stress, no
   // gravity, no walls: every pair force is antisymmetric, so sum m v stays put to round-off.
   // The stress form of SPH does not conserve angular momentum exactly (the pair force
   // m_a m_b (A_a + A_b) . grad W is not along r_ab); it is measured against sum m |r| |v|.
-  graph::SolidModel<double, 2> m;
-  m.solid.rho0 = 1000;
-  m.solid.youngs_modulus = 1e6;
-  m.solid.poisson_ratio = 0.3;
-  m.dx = 0.01;
-  m.skin = 0.001;
-  physics::ParticleSet<double, 2> set;
-  set.add_box({-0.1, -0.05}, {0.1, 0.05}, 0.01, Phase::biofilm, 1000);
-  ParticleBuffer<double, 2> buf;
-  set.write(buf);
-  std::mt19937 rng(3);
-  std::uniform_real_distribution<double> u(-1, 1);
-  const double c0 = m.solid.sound_speed(2);
-  for (std::size_t i = 0; i < buf.size(); ++i) {
-    for (int d = 0; d < 2; ++d)
-      buf.span<field::Velocity>(d)[i] = 0.01 * c0 * u(rng);
-    for (int c = 0; c < 4; ++c)
-      buf.span<field::Stress>(c)[i] = 1e3 * u(rng);
-  }
-  GridSpec<double, 2> grid;
-  grid.lower = {-0.5, -0.5};
-  grid.upper = {0.5, 0.5};
-  grid.cutoff = m.cutoff();
-  CellList<double, 2> cells(grid);
-  graph::VelocityVerlet<double, 2> vv(buf, cells, m.integrator_settings());
-  m.install(vv, grid);
-  vv.initialise();
-  auto totals = [&] {
-    std::array<double, 4> t{}; // px, py, Lz, sum m |r| |v|
+  // The total-Lagrangian pair forces (stress, viscosity, hourglass penalty) are antisymmetric
+  // too, and there angular momentum is conserved to round-off as well: F is made by the same
+  // corrected sums as the stress divergence, so the torque is sum_a V0_a (P_a F_a^T)'s
+  // antisymmetric part, and P F^T = J sigma is symmetric (Bonet & Lok 1999).
+  for (const auto formulation : {physics::SolidFormulation::updated_lagrangian,
+                                 physics::SolidFormulation::total_lagrangian}) {
+    CAPTURE(int(formulation));
+    graph::SolidModel<double, 2> m;
+    m.solid.formulation = formulation;
+    m.solid.rho0 = 1000;
+    m.solid.youngs_modulus = 1e6;
+    m.solid.poisson_ratio = 0.3;
+    m.dx = 0.01;
+    m.skin = 0.001;
+    physics::ParticleSet<double, 2> set;
+    set.add_box({-0.1, -0.05}, {0.1, 0.05}, 0.01, Phase::biofilm, 1000);
+    ParticleBuffer<double, 2> buf;
+    set.write(buf);
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<double> u(-1, 1);
+    const double c0 = m.solid.sound_speed(2);
     for (std::size_t i = 0; i < buf.size(); ++i) {
-      const double mi = buf.span<field::Mass>()[i];
-      const double x = buf.span<field::Position>(0)[i], y = buf.span<field::Position>(1)[i];
-      const double vx = buf.span<field::Velocity>(0)[i], vy = buf.span<field::Velocity>(1)[i];
-      t[0] += mi * vx;
-      t[1] += mi * vy;
-      t[2] += mi * (x * vy - y * vx);
-      t[3] += mi * std::hypot(x, y) * std::hypot(vx, vy);
+      for (int d = 0; d < 2; ++d)
+        buf.span<field::Velocity>(d)[i] = 0.01 * c0 * u(rng);
+      for (int c = 0; c < 4; ++c)
+        buf.span<field::Stress>(c)[i] = 1e3 * u(rng);
     }
-    return t;
-  };
-  const auto before = totals();
-  const double dt = vv.suggest_dt(m.time_step_rule());
-  for (int k = 0; k < 300; ++k)
-    vv.step(dt);
-  const auto after = totals();
-  double p_scale = 0;
-  for (std::size_t i = 0; i < buf.size(); ++i)
-    p_scale += buf.span<field::Mass>()[i] * 0.01 * c0;
-  const double dp = std::hypot(after[0] - before[0], after[1] - before[1]) / p_scale;
-  const double dl = std::abs(after[2] - before[2]) / before[3];
-  MESSAGE("free body, 300 steps: |d(sum m v)| = " << dp << " of sum m |v|, |d L_z| = " << dl
-                                                  << " of sum m |r| |v|");
-  CHECK(dp < 1e-13);
-  CHECK(dl < 1e-3);
+    GridSpec<double, 2> grid;
+    grid.lower = {-0.5, -0.5};
+    grid.upper = {0.5, 0.5};
+    grid.cutoff = m.cutoff();
+    CellList<double, 2> cells(grid);
+    graph::VelocityVerlet<double, 2> vv(buf, cells, m.integrator_settings());
+    m.install(vv, grid);
+    vv.initialise();
+    auto totals = [&] {
+      std::array<double, 5> t{}; // px, py, Lz, sum m |r| |v|, kinetic energy
+      for (std::size_t i = 0; i < buf.size(); ++i) {
+        const double mi = buf.span<field::Mass>()[i];
+        const double x = buf.span<field::Position>(0)[i], y = buf.span<field::Position>(1)[i];
+        const double vx = buf.span<field::Velocity>(0)[i], vy = buf.span<field::Velocity>(1)[i];
+        t[0] += mi * vx;
+        t[1] += mi * vy;
+        t[2] += mi * (x * vy - y * vx);
+        t[3] += mi * std::hypot(x, y) * std::hypot(vx, vy);
+        t[4] += 0.5 * mi * (vx * vx + vy * vy);
+      }
+      return t;
+    };
+    const auto before = totals();
+    const double dt = vv.suggest_dt(m.time_step_rule());
+    for (int k = 0; k < 300; ++k)
+      vv.step(dt);
+    const auto after = totals();
+    double p_scale = 0;
+    for (std::size_t i = 0; i < buf.size(); ++i)
+      p_scale += buf.span<field::Mass>()[i] * 0.01 * c0;
+    const double dp = std::hypot(after[0] - before[0], after[1] - before[1]) / p_scale;
+    const double dl = std::abs(after[2] - before[2]) / before[3];
+    MESSAGE("free body, 300 steps: |d(sum m v)| = " << dp << " of sum m |v|, |d L_z| = " << dl
+                                                    << " of sum m |r| |v|, kinetic energy "
+                                                    << before[4] << " -> " << after[4] << " J/m");
+    CHECK(std::abs(after[4] / before[4] - 1) > 0.01); // the forces did act
+    CHECK(dp < 1e-13);
+    CHECK(dl < (formulation == physics::SolidFormulation::total_lagrangian ? 1e-12 : 1e-3));
+  }
 }
 
 // KNOWN TO FAIL (solid issue, open): the block stays out of the wall and comes to rest

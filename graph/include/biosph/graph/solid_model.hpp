@@ -7,6 +7,10 @@
 //                   momentum (solid-solid) and the mirrored-solid wall pressure, then a = 0 for
 //                   prescribed particles, then the guard
 // Density and stress are advanced by the integrator (update_density, update_stress).
+// The total-Lagrangian solid (physics/total_lagrangian.hpp) takes the same law on other sums:
+//   rates:  L and drho/dt over reference neighbours, Jaumann dS/dt
+//   state:  p_ref, P, then F and C0 over reference neighbours, then A = J sigma F^-T C0^T / rho0^2
+//   forces: body force, reference momentum (stress, viscosity, hourglass), prescribed, guard
 
 #include "biosph/graph/discretisation.hpp"
 #include "biosph/graph/integrator.hpp"
@@ -14,6 +18,7 @@
 #include "biosph/physics/hydrostatic.hpp"
 #include "biosph/physics/solid.hpp"
 #include "biosph/physics/time_step.hpp"
+#include "biosph/physics/total_lagrangian.hpp"
 
 namespace biosph::graph {
 
@@ -50,18 +55,32 @@ struct SolidModel : Discretisation<T, Dim> {
     if (!(this->dx > T(0)))
       throw std::invalid_argument("solid model: dx must be > 0");
     const auto w = this->kernel();
-    vv.add_rate_stage(physics::SolidRatesStage<T, Dim>{w, wall_density(), solid.correct_gradient});
+    const auto body_force = this->body_force();
+    const bool reference = solid.formulation == physics::SolidFormulation::total_lagrangian;
+    physics::ReferenceSetting<T, Dim> ref{w, solid};
+    for (int d = 0; d < Dim; ++d)
+      ref.period[d] = domain.periodic[d] ? domain.upper[d] - domain.lower[d] : T(0);
+    if (reference)
+      vv.add_rate_stage(physics::ReferenceRatesStage<T, Dim>{ref});
+    else
+      vv.add_rate_stage(
+          physics::SolidRatesStage<T, Dim>{w, wall_density(), solid.correct_gradient});
     vv.add_rate_stage(physics::JaumannStressRate<T, Dim>{solid.shear_modulus(), solid.plane});
     if (ambient_pressure)
       vv.add_state_stage(physics::SolidAmbientPressure<T, Dim>{*ambient_pressure});
-    const auto body_force = this->body_force();
     vv.add_state_stage(
         physics::SolidEquationOfState<T, Dim>{solid.bulk_modulus(Dim), solid.rho0, body_force});
-    vv.add_state_stage(physics::SolidWallStressStage<T, Dim>{w, solid.rho0, body_force});
-    vv.add_state_stage(physics::SolidStressTerm<T, Dim>{solid.correct_gradient});
-    if (solid.artificial_stress)
-      vv.add_state_stage(physics::ArtificialStressStage<T, Dim>{solid.stress_epsilon});
-    vv.add_force_stage(physics::SolidMomentumStage<T, Dim>{w, solid, this->dx, wall_density()});
+    if (reference) {
+      vv.add_state_stage(physics::ReferenceDeformationStage<T, Dim>{ref});
+      vv.add_state_stage(physics::ReferenceStressTerm<T, Dim>{solid.rho0, solid.correct_gradient});
+      vv.add_force_stage(physics::ReferenceMomentumStage<T, Dim>{ref});
+    } else {
+      vv.add_state_stage(physics::SolidWallStressStage<T, Dim>{w, solid.rho0, body_force});
+      vv.add_state_stage(physics::SolidStressTerm<T, Dim>{solid.correct_gradient});
+      if (solid.artificial_stress)
+        vv.add_state_stage(physics::ArtificialStressStage<T, Dim>{solid.stress_epsilon});
+      vv.add_force_stage(physics::SolidMomentumStage<T, Dim>{w, solid, this->dx, wall_density()});
+    }
     vv.add_force_stage(physics::PrescribedMotion<T, Dim>{});
     if (with_guard)
       vv.add_force_stage(physics::Guard<T, Dim>{domain, T(0)});

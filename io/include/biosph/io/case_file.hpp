@@ -95,6 +95,11 @@ struct Case {
   double stress_epsilon = 0.3;
   int stress_exponent = 4;
   bool correct_gradient = true;
+  /// "updated_lagrangian" (the paper's sums, in the current configuration) or
+  /// "total_lagrangian" (the sums in the configuration the particles were made in, with an
+  /// hourglass penalty of coefficient `hourglass`; docs/solid.md)
+  std::string formulation = "updated_lagrangian";
+  double hourglass = 0.1;
   /// "hydrostatic": each solid particle starts pre-stressed with the fluid's hydrostatic
   /// pressure at its position (MODEL.md sec. 6); "none": p_ref = 0.
   std::string reference_pressure = "hydrostatic";

@@ -77,6 +77,9 @@ struct ArtificialStress : Field<Shape::symmetric_tensor> { static constexpr cons
 struct VelocityGradient : Field<Shape::tensor>           { static constexpr const char* name = "velocity_gradient"; };
 struct GradientCorrection : Field<Shape::tensor>         { static constexpr const char* name = "gradient_correction"; };
 struct StressTerm       : Field<Shape::tensor>           { static constexpr const char* name = "stress_term"; };
+// the total-Lagrangian solid (physics/total_lagrangian.hpp): X where the particle was made, F = dx/dX
+struct ReferencePosition: Field<Shape::vector>           { static constexpr const char* name = "reference_position"; };
+struct DeformationGradient : Field<Shape::tensor>        { static constexpr const char* name = "deformation_gradient"; };
 struct MirrorVelocity   : Field<Shape::vector>           { static constexpr const char* name = "mirror_velocity"; };
 // a solid particle as the fluid sees it, a moving wall (MODEL.md sec. 7): p_w and rho_w
 struct InterfacePressure: Field<Shape::scalar>           { static constexpr const char* name = "interface_pressure"; };
@@ -99,9 +102,10 @@ using AllFields =
     FieldList<field::Position, field::Velocity, field::Acceleration, field::Mass, field::Density,
               field::DensityRate, field::Pressure, field::ReferencePressure, field::Stress,
               field::StressRate, field::ArtificialStress, field::VelocityGradient,
-              field::GradientCorrection, field::StressTerm, field::MirrorVelocity,
-              field::InterfacePressure, field::InterfaceDensity, field::Nutrient,
-              field::NutrientRate, field::PhaseTag, field::Flags, field::Id>;
+              field::GradientCorrection, field::StressTerm, field::ReferencePosition,
+              field::DeformationGradient, field::MirrorVelocity, field::InterfacePressure,
+              field::InterfaceDensity, field::Nutrient, field::NutrientRate, field::PhaseTag,
+              field::Flags, field::Id>;
 
 /// The C++ type that stores one component of field Tag when the simulation runs in Real.
 template <class Tag, class RealT>

@@ -142,7 +142,8 @@ class ParticleSet {
     return c;
   }
 
-  /// Replaces the buffer's particles with this set (stable ids 0..n-1 in insertion order).
+  /// Replaces the buffer's particles with this set (stable ids 0..n-1 in insertion order). The
+  /// set is the reference configuration of a total-Lagrangian solid: X = x, F = I.
   void write(kernels::ParticleBuffer<T, Dim>& buf) const {
     namespace f = kernels::field;
     buf.resize(0); // the new particles start from zero in every field
@@ -152,6 +153,8 @@ class ParticleSet {
         buf.template span<f::Position>(a)[i] = x_[i][a];
         buf.template span<f::Velocity>(a)[i] = v_[i][a];
         buf.template span<f::MirrorVelocity>(a)[i] = v_[i][a];
+        buf.template span<f::ReferencePosition>(a)[i] = x_[i][a];
+        buf.template span<f::DeformationGradient>(a * Dim + a)[i] = T(1);
       }
       buf.template span<f::Mass>()[i] = mass_[i];
       buf.template span<f::Density>()[i] = rho_[i];

@@ -51,6 +51,11 @@ using kernels::Out;
 /// How a 2D solid is closed in z (MODEL.md sec. 6); 3D ignores it.
 enum class PlaneModel { plane_strain, plane_stress };
 
+/// Where the solid's kernel sums are taken: the paper's current configuration (updated
+/// Lagrangian, with the artificial stress against the tensile instability), or the reference
+/// configuration (total Lagrangian, physics/total_lagrangian.hpp). The material law is the same.
+enum class SolidFormulation { updated_lagrangian, total_lagrangian };
+
 /// Elastic solid material and numerics (SI units).
 struct SolidParams {
   double rho0 = 1000;              ///< mechanical reference density rho_s [kg/m^3]
@@ -64,6 +69,10 @@ struct SolidParams {
   bool correct_gradient = true; ///< L M^-1 (SolidRates); false: the paper's plain Eq. 7
   double stress_epsilon = 0.3;  ///< e of Eq. 33
   int stress_exponent = 4;      ///< n of Eq. 33
+  SolidFormulation formulation = SolidFormulation::updated_lagrangian;
+  /// alpha of the total-Lagrangian solid's hourglass penalty (Ganzenmueller 2015; 0.1 is
+  /// TrixiParticles' default). Unused by the updated-Lagrangian solid.
+  double hourglass = 0.1;
 
   /// (E, nu) from a shear modulus G and nu: E = 2 G (1 + nu).
   static SolidParams from_shear_modulus(double G, double nu, double rho0) {
@@ -124,6 +133,8 @@ struct SolidParams {
       bad("artificial viscosity alpha, beta must be >= 0");
     if (!(stress_epsilon >= 0) || stress_exponent < 1)
       bad("artificial stress needs e >= 0 and n >= 1");
+    if (!(hourglass >= 0) || !std::isfinite(hourglass))
+      bad("hourglass coefficient must be >= 0, got " + std::to_string(hourglass));
   }
 };
 

@@ -1,0 +1,171 @@
+// The total-Lagrangian solid (physics/total_lagrangian.hpp): its sums against exact answers.
+#include "biosph/graph/solid_model.hpp"
+#include "biosph/physics/geometry.hpp"
+#include "biosph/physics/total_lagrangian.hpp"
+
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+using namespace biosph;
+using namespace biosph::kernels;
+using Phase = kernels::Phase;
+
+namespace {
+
+// A block of 12 x 8 solid particles, made (the reference configuration) across the periodic
+// x boundary of the domain, then moved to x = G X + c (wrapped into the domain) with velocity
+// v = A x. Returns the buffer and a cell list built on it.
+struct AffineBlock {
+  static constexpr double dx = 0.01;
+  static constexpr double G[2][2] = {{1.1, 0.3}, {-0.1, 0.95}}; // F of the motion, det 1.075
+  static constexpr double A[2][2] = {{0.3, -1.1}, {0.7, 0.2}};  // L of the velocity field
+  static constexpr double period = 0.4;
+  ParticleBuffer<double, 2> buf;
+  GridSpec<double, 2> grid;
+  SmoothingKernel<double, 2> kernel = SmoothingKernel<double, 2>::from_spacing(dx);
+  physics::ReferenceSetting<double, 2> setting{kernel, {}};
+
+  AffineBlock() {
+    physics::ParticleSet<double, 2> set;
+    set.add_box({period - 0.06, -0.04}, {period + 0.06, 0.04}, dx, Phase::biofilm, 1000);
+    set.write(buf); // X = x, some X past the domain's upper end: wrapped below like x
+    grid.lower = {0, -0.2};
+    grid.upper = {period, 0.2};
+    grid.periodic = {true, false};
+    grid.cutoff = kernel.support();
+    setting.solid = physics::SolidParams::from_shear_modulus(1e5, 0.3, 1000);
+    setting.period = {period, 0};
+    for (std::size_t i = 0; i < buf.size(); ++i) {
+      const double X = buf.span<field::Position>(0)[i], Y = buf.span<field::Position>(1)[i];
+      const double x = G[0][0] * X + G[0][1] * Y + 0.003, y = G[1][0] * X + G[1][1] * Y;
+      buf.span<field::ReferencePosition>(0)[i] = std::fmod(X, period); // either image will do
+      buf.span<field::Position>(0)[i] = x - period * std::floor(x / period);
+      buf.span<field::Position>(1)[i] = y;
+      buf.span<field::Velocity>(0)[i] = A[0][0] * x + A[0][1] * y;
+      buf.span<field::Velocity>(1)[i] = A[1][0] * x + A[1][1] * y;
+    }
+  }
+};
+
+} // namespace
+
+// F = sum_b V0_b (x_b - x_a) (x) C0^T grad0 W and L = Fdot F^-1 reproduce an affine motion at
+// every particle, the free surfaces, the corners and the pairs across the periodic boundary
+// included: C0 makes the sums exact for linear fields whatever part of the support is cut.
+TEST_CASE("total-Lagrangian kinematics: F and L are exact for an affine motion up to the free "
+          "surface and across a periodic boundary") {
+  AffineBlock b;
+  CellList<double, 2> cells(b.grid);
+  cells.rebuild(b.buf);
+  const physics::CellBlock all{0, cells.cell_count()};
+  physics::reference_deformation(
+      cells, b.setting, physics::make_view<physics::ReferenceDeformationView<double, 2>>(b.buf),
+      all);
+  physics::reference_rates(cells, b.setting,
+                           physics::make_view<physics::ReferenceRatesView<double, 2>>(b.buf), all);
+  double worst_f = 0, worst_l = 0, worst_rho = 0;
+  for (std::size_t i = 0; i < b.buf.size(); ++i) {
+    double trace = 0;
+    for (int c = 0; c < 4; ++c) {
+      worst_f = std::max(worst_f, std::abs(b.buf.span<field::DeformationGradient>(c)[i] -
+                                           AffineBlock::G[c / 2][c % 2]));
+      worst_l = std::max(worst_l, std::abs(b.buf.span<field::VelocityGradient>(c)[i] -
+                                           AffineBlock::A[c / 2][c % 2]));
+    }
+    trace = AffineBlock::A[0][0] + AffineBlock::A[1][1];
+    worst_rho = std::max(worst_rho, std::abs(b.buf.span<field::DensityRate>()[i] + 1000 * trace));
+  }
+  // The pairs across the periodic seam count: every particle whose reference support is whole
+  // (3 dx from the block's reference surfaces) has the same C0 as the others, the ones next to
+  // the seam at X = 0.4 included.
+  double seam = 0;
+  std::array<double, 4> interior{};
+  bool first = true;
+  for (std::size_t i = 0; i < b.buf.size(); ++i) {
+    double X = b.buf.span<field::ReferencePosition>(0)[i];
+    X += X < 0.2 ? AffineBlock::period : 0; // the block's own frame
+    const double Y = b.buf.span<field::ReferencePosition>(1)[i];
+    if (std::abs(X - AffineBlock::period) > 0.03 || std::abs(Y) > 0.01)
+      continue;
+    for (int c = 0; c < 4; ++c) {
+      const double c0 = b.buf.span<field::GradientCorrection>(c)[i];
+      if (first)
+        interior[c] = c0;
+      seam = std::max(seam, std::abs(c0 - interior[c]));
+    }
+    first = false;
+  }
+  CHECK(!first);
+  CHECK(seam < 1e-12);
+  MESSAGE("affine motion over " << b.buf.size() << " particles: largest error of F " << worst_f
+                                << ", of L " << worst_l << ", of drho/dt " << worst_rho
+                                << " kg/m^3/s; C0 spread over the whole supports " << seam);
+  CHECK(worst_f < 1e-12);
+  CHECK(worst_l < 1e-12);
+  CHECK(worst_rho < 1e-9); // rho |tr L| = 500
+}
+
+// Ganzenmueller's penalty vanishes where the particles follow F (an affine motion: every
+// x_ab = F X_ab), and pulls a particle moved off that motion back along its displacement.
+TEST_CASE("total-Lagrangian hourglass penalty: zero for an affine motion, restoring for a "
+          "particle moved off it") {
+  AffineBlock b;
+  for (std::size_t i = 0; i < b.buf.size(); ++i)
+    for (int d = 0; d < 2; ++d)
+      b.buf.span<field::Velocity>(d)[i] = 0; // no viscosity
+  CellList<double, 2> cells(b.grid);
+  auto accelerations = [&] {
+    cells.rebuild(b.buf);
+    const physics::CellBlock block{0, cells.cell_count()};
+    physics::reference_deformation(
+        cells, b.setting, physics::make_view<physics::ReferenceDeformationView<double, 2>>(b.buf),
+        block);
+    for (std::size_t i = 0; i < b.buf.size(); ++i)
+      for (int c = 0; c < 4; ++c) {
+        b.buf.span<field::StressTerm>(c)[i] = 0; // penalty alone
+        b.buf.span<field::Acceleration>(c % 2)[i] = 0;
+      }
+    physics::reference_momentum(
+        cells, b.setting, physics::make_view<physics::ReferenceMomentumView<double, 2>>(b.buf),
+        block);
+  };
+  accelerations();
+  double worst = 0;
+  for (std::size_t i = 0; i < b.buf.size(); ++i)
+    worst = std::max(worst, std::hypot(b.buf.span<field::Acceleration>(0)[i],
+                                       b.buf.span<field::Acceleration>(1)[i]));
+  // Scale: the penalty of a 1 % stretch, alpha E / rho0 * 0.01 / dx
+  const double scale = 0.1 * b.setting.solid.youngs_modulus / 1000 * 0.01 / AffineBlock::dx;
+  MESSAGE("affine motion: largest penalty acceleration "
+          << worst << " m/s^2 (1 % stretch: " << scale << ")");
+  CHECK(worst < 1e-9 * scale);
+
+  // Move the particle nearest the block's centre by 0.1 dx along +x.
+  std::size_t moved = 0;
+  double best = 1e9;
+  const double cx = 0.003 + AffineBlock::G[0][0] * AffineBlock::period;
+  const double cy = AffineBlock::G[1][0] * AffineBlock::period;
+  for (std::size_t i = 0; i < b.buf.size(); ++i) {
+    const double d = std::hypot(b.buf.span<field::Position>(0)[i] - std::fmod(cx, 0.4),
+                                b.buf.span<field::Position>(1)[i] - cy);
+    if (d < best) {
+      best = d;
+      moved = b.buf.span<field::Id>()[i];
+    }
+  }
+  for (std::size_t i = 0; i < b.buf.size(); ++i)
+    if (b.buf.span<field::Id>()[i] == moved)
+      b.buf.span<field::Position>(0)[i] += 0.1 * AffineBlock::dx;
+  accelerations();
+  for (std::size_t i = 0; i < b.buf.size(); ++i)
+    if (b.buf.span<field::Id>()[i] == moved) {
+      const double ax = b.buf.span<field::Acceleration>(0)[i];
+      const double ay = b.buf.span<field::Acceleration>(1)[i];
+      MESSAGE("moved 0.1 dx along +x: penalty acceleration (" << ax << ", " << ay << ")");
+      CHECK(ax < -0.1 * scale); // back towards where F puts it
+      CHECK(std::abs(ay) < 0.5 * std::abs(ax));
+    }
+}
