@@ -4,7 +4,10 @@
 // C2 as in tools/cases/example_3_1_block_in_couette.toml. Every stage of the coupled model
 // (fluid, interface force, solid) and the re-sort at its normal (skin) frequency.
 //
-// Names: fsi_step/double/2d/example_3_1/threads:<t>. Counters: particle_steps_per_second and
+// Names: fsi_step/double/2d/example_3_1/threads:<t> (the updated-Lagrangian solid) and
+// fsi_step/double/2d/example_3_1_total_lagrangian/threads:<t> (solid.formulation =
+// "total_lagrangian", whose solid stages are reference_rates, reference_deformation,
+// reference_stress_term and reference_momentum). Counters: particle_steps_per_second and
 // share_<stage> (fluid: continuity, equation_of_state, mirror_fluid_velocity,
 // wall_extrapolation, wall_density, fluid_momentum; interface: interface_force; solid:
 // solid_rates, stress_rate, solid_equation_of_state, solid_stress_term, artificial_stress,
@@ -18,20 +21,22 @@
 #include <benchmark/benchmark.h>
 
 #include <string>
+#include <utility>
 
 using namespace biosph;
 using namespace biosph::kernels;
 
 namespace {
 
-void fsi_step(benchmark::State& state, int threads) {
+void fsi_step(benchmark::State& state, int threads, physics::SolidFormulation formulation) {
   const double dx = 3e-6, L = 6e-4, H = 3e-4, lo = 2.76e-4, hi = 3.27e-4, top = 1.5e-4;
   graph::CoupledModel<double, 2> m;
   m.fluid.rho0 = 1000;
   m.fluid.dynamic_viscosity = 1.002e-3;
   m.fluid.sound_speed = physics::sound_speed_for(1e-3, 9.81, H);
   m.solid = physics::SolidParams::from_shear_modulus(1.0, 0.5, 1000);
-  m.solid.stress_epsilon = 0.6; // as the case
+  m.solid.stress_epsilon = 0.6; // the updated-Lagrangian variant, as the case had it before
+  m.solid.formulation = formulation;
   m.dx = dx;
   m.skin = 0.1 * dx;
   m.kernel_shape = KernelShape::wendland_c2;
@@ -65,13 +70,18 @@ void fsi_step(benchmark::State& state, int threads) {
 } // namespace
 
 int main(int argc, char** argv) {
-  for (int threads : {1, 2})
-    benchmark::RegisterBenchmark(
-        ("fsi_step/double/2d/example_3_1/threads:" + std::to_string(threads)).c_str(),
-        [=](benchmark::State& st) { fsi_step(st, threads); })
-        ->Unit(benchmark::kMillisecond)
-        ->UseRealTime()
-        ->Iterations(200);
+  using F = physics::SolidFormulation;
+  for (const auto& [formulation, suffix] :
+       {std::pair{F::updated_lagrangian, ""}, std::pair{F::total_lagrangian, "_total_lagrangian"}})
+    for (int threads : {1, 2})
+      benchmark::RegisterBenchmark(
+          ("fsi_step/double/2d/example_3_1" + std::string(suffix) +
+           "/threads:" + std::to_string(threads))
+              .c_str(),
+          [=](benchmark::State& st) { fsi_step(st, threads, formulation); })
+          ->Unit(benchmark::kMillisecond)
+          ->UseRealTime()
+          ->Iterations(200);
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv))
     return 1;

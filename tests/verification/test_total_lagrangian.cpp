@@ -67,15 +67,14 @@ TEST_CASE("total-Lagrangian kinematics: F and L are exact for an affine motion u
   physics::reference_rates(cells, b.setting,
                            physics::make_view<physics::ReferenceRatesView<double, 2>>(b.buf), all);
   double worst_f = 0, worst_l = 0, worst_rho = 0;
+  const double trace = AffineBlock::A[0][0] + AffineBlock::A[1][1];
   for (std::size_t i = 0; i < b.buf.size(); ++i) {
-    double trace = 0;
     for (int c = 0; c < 4; ++c) {
       worst_f = std::max(worst_f, std::abs(b.buf.span<field::DeformationGradient>(c)[i] -
                                            AffineBlock::G[c / 2][c % 2]));
       worst_l = std::max(worst_l, std::abs(b.buf.span<field::VelocityGradient>(c)[i] -
                                            AffineBlock::A[c / 2][c % 2]));
     }
-    trace = AffineBlock::A[0][0] + AffineBlock::A[1][1];
     worst_rho = std::max(worst_rho, std::abs(b.buf.span<field::DensityRate>()[i] + 1000 * trace));
   }
   // The pairs across the periodic seam count: every particle whose reference support is whole

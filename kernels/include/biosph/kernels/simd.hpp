@@ -64,6 +64,13 @@ inline T min(T a, T b) {
 using xsimd::max;
 using xsimd::min;
 
+/// Whether any lane of a comparison result holds (a scalar's bool is its one lane).
+inline bool any_lane(bool condition) { return condition; }
+template <class T, class A>
+inline bool any_lane(const xsimd::batch_bool<T, A>& condition) {
+  return xsimd::any(condition);
+}
+
 template <Real T>
 inline T sqrt(T x) {
   return std::sqrt(x);

@@ -183,16 +183,21 @@ struct FluidFacing {
     const V m = ld(mass, k);
     if (!solids)
       return m;
+    // Most batches hold no solid particle: the branch saves them the division.
+    const auto solid = is_solid(k, ld);
+    if (!kernels::any_lane(solid))
+      return m;
     using S = kernels::scalar_t<V>;
-    return kernels::select(is_solid(k, ld), V(S(rest_density)) * m / ld(density, k), m);
+    return kernels::select(solid, V(S(rest_density)) * m / ld(density, k), m);
   }
   template <class Ld>
   Values<typename Ld::value_type> load(std::size_t k, const Ld& ld) const {
     using V = typename Ld::value_type;
     Values<V> s{ld(mass, k), ld(density, k), ld(pressure, k)};
-    if (solids) {
+    if (!solids)
+      return s;
+    if (const auto solid = is_solid(k, ld); kernels::any_lane(solid)) { // as mass_at
       using S = kernels::scalar_t<V>;
-      const auto solid = is_solid(k, ld);
       s.m = kernels::select(solid, V(S(rest_density)) * s.m / s.rho, s.m);
       s.rho = kernels::select(solid, ld(interface_density, k), s.rho);
       s.p = kernels::select(solid, ld(interface_pressure, k), s.p);

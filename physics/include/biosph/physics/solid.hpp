@@ -138,6 +138,28 @@ struct SolidParams {
   }
 };
 
+/// The inverse of a Dim x Dim row-major matrix of order-one entries (a moment matrix, a
+/// deformation gradient); false (inv untouched) where |det| <= 1e-3: a near-isolated particle.
+template <class T, int Dim>
+bool invert_small(const T* m, std::array<T, Dim * Dim>& inv) {
+  if constexpr (Dim == 2) {
+    const T det = m[0] * m[3] - m[1] * m[2];
+    if (!(std::abs(det) > T(1e-3))) // M = I on a full lattice
+      return false;
+    inv = {m[3] / det, -m[1] / det, -m[2] / det, m[0] / det};
+  } else {
+    const T c00 = m[4] * m[8] - m[5] * m[7], c01 = m[5] * m[6] - m[3] * m[8],
+            c02 = m[3] * m[7] - m[4] * m[6];
+    const T det = m[0] * c00 + m[1] * c01 + m[2] * c02;
+    if (!(std::abs(det) > T(1e-3)))
+      return false;
+    inv = {c00 / det, (m[2] * m[7] - m[1] * m[8]) / det, (m[1] * m[5] - m[2] * m[4]) / det,
+           c01 / det, (m[0] * m[8] - m[2] * m[6]) / det, (m[2] * m[3] - m[0] * m[5]) / det,
+           c02 / det, (m[1] * m[6] - m[0] * m[7]) / det, (m[0] * m[4] - m[1] * m[3]) / det};
+  }
+  return true;
+}
+
 // --- Rates at the half step ----------------------------------------------------------------------
 
 /// L_a (Eq. 7) and drho_a/dt (Eq. 12) of solid particles in one pair pass. Solid neighbours
@@ -208,25 +230,6 @@ struct SolidRates {
     c[2 * Dim * Dim + 2] = V(T(0)) - wall_vol * p.f * p.r2; // > 0 iff a wall is in the support
     return c;
   }
-  /// M^-1 in inv; false (inv untouched) where M is near-singular: a near-isolated particle.
-  static bool invert(const T* m, std::array<T, Dim * Dim>& inv) {
-    if constexpr (Dim == 2) {
-      const T det = m[0] * m[3] - m[1] * m[2];
-      if (!(std::abs(det) > T(1e-3))) // M = I on a full lattice
-        return false;
-      inv = {m[3] / det, -m[1] / det, -m[2] / det, m[0] / det};
-    } else {
-      const T c00 = m[4] * m[8] - m[5] * m[7], c01 = m[5] * m[6] - m[3] * m[8],
-              c02 = m[3] * m[7] - m[4] * m[6];
-      const T det = m[0] * c00 + m[1] * c01 + m[2] * c02;
-      if (!(std::abs(det) > T(1e-3)))
-        return false;
-      inv = {c00 / det, (m[2] * m[7] - m[1] * m[8]) / det, (m[1] * m[5] - m[2] * m[4]) / det,
-             c01 / det, (m[0] * m[8] - m[2] * m[6]) / det, (m[2] * m[3] - m[0] * m[5]) / det,
-             c02 / det, (m[1] * m[6] - m[0] * m[7]) / det, (m[0] * m[4] - m[1] * m[3]) / det};
-    }
-    return true;
-  }
   void store(std::size_t a, const std::array<T, terms>& s) const {
     std::array<T, Dim * Dim> identity{};
     for (int i = 0; i < Dim; ++i)
@@ -239,7 +242,7 @@ struct SolidRates {
     auto inv = identity;
     const bool near_wall = s[2 * Dim * Dim + 2] > T(0);
     if (correct_gradient && !near_wall)
-      invert(s.data() + Dim * Dim + 1, inv);
+      invert_small<T, Dim>(s.data() + Dim * Dim + 1, inv);
     for (int i = 0; i < Dim; ++i)
       for (int j = 0; j < Dim; ++j) {
         T l = 0;

@@ -58,28 +58,6 @@ std::array<V, Dim> reference_separation(const std::array<V, Dim>& xa, const std:
   return r;
 }
 
-/// The inverse of a Dim x Dim row-major matrix; false (inv untouched) where it is near-singular
-/// relative to `scale` (|det| <= 1e-3 scale^Dim).
-template <class T, int Dim>
-bool invert(const T* m, std::array<T, Dim * Dim>& inv, T scale = T(1)) {
-  const T tiny = T(1e-3) * (Dim == 2 ? scale * scale : scale * scale * scale);
-  if constexpr (Dim == 2) {
-    const T det = m[0] * m[3] - m[1] * m[2];
-    if (!(std::abs(det) > tiny))
-      return false;
-    inv = {m[3] / det, -m[1] / det, -m[2] / det, m[0] / det};
-  } else {
-    const T c00 = m[4] * m[8] - m[5] * m[7], c01 = m[5] * m[6] - m[3] * m[8],
-            c02 = m[3] * m[7] - m[4] * m[6];
-    const T det = m[0] * c00 + m[1] * c01 + m[2] * c02;
-    if (!(std::abs(det) > tiny))
-      return false;
-    inv = {c00 / det, (m[2] * m[7] - m[1] * m[8]) / det, (m[1] * m[5] - m[2] * m[4]) / det,
-           c01 / det, (m[0] * m[8] - m[2] * m[6]) / det, (m[2] * m[3] - m[0] * m[5]) / det,
-           c02 / det, (m[1] * m[6] - m[0] * m[7]) / det, (m[0] * m[4] - m[1] * m[3]) / det};
-  }
-  return true;
-}
 } // namespace tl_detail
 
 /// What the total-Lagrangian pair passes share: the reference kernel, V0 = m / rho_s0, the
@@ -174,7 +152,7 @@ struct ReferenceKinematics : ReferencePairs<T, Dim> {
     auto inv = identity;
     // Both sums scale as (length)^0: M0 = F_raw = I on a full lattice. An isolated particle
     // (every bond torn) keeps F = I and L = 0.
-    const bool ok = tl_detail::invert<T, Dim>(s.data() + (Rates ? 0 : Dim * Dim), inv);
+    const bool ok = invert_small<T, Dim>(s.data() + (Rates ? 0 : Dim * Dim), inv);
     if constexpr (Rates) {
       // L = Fdot F^-1 = (Fdot_raw C0)(F_raw C0)^-1 = Fdot_raw F_raw^-1: C0 cancels.
       T trace = 0;
@@ -225,7 +203,7 @@ struct ReferenceStressTerm {
       std::array<T, Dim * Dim> F, F_inv;
       for (int c = 0; c < Dim * Dim; ++c)
         F[c] = v.template get<fld::DeformationGradient>(c)[a];
-      if (!tl_detail::invert<T, Dim>(F.data(), F_inv))
+      if (!invert_small<T, Dim>(F.data(), F_inv))
         F_inv = F; // F = I where it could not be formed (ReferenceKinematics)
       const T J = Dim == 2
                       ? F[0] * F[3] - F[1] * F[2]
