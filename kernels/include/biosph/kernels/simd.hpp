@@ -65,7 +65,9 @@ using xsimd::max;
 using xsimd::min;
 
 /// Whether any lane of a comparison result holds (a scalar's bool is its one lane).
-inline bool any_lane(bool condition) { return condition; }
+inline bool any_lane(bool condition) {
+  return condition;
+}
 template <class T, class A>
 inline bool any_lane(const xsimd::batch_bool<T, A>& condition) {
   return xsimd::any(condition);
