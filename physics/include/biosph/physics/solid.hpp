@@ -340,6 +340,31 @@ struct SolidEquationOfState {
   }
 };
 
+/// The in-plane Cauchy stress sigma = S - P I of particle a.
+template <kernels::Real T, int Dim, class ViewT>
+void cauchy_stress(const ViewT& v, std::size_t a, T (&sigma)[Dim][Dim]) {
+  const T p = v.template get<fld::Pressure>()[a];
+  for (int i = 0; i < Dim; ++i)
+    for (int j = 0; j < Dim; ++j)
+      sigma[i][j] =
+          v.template get<fld::Stress>(fld::symmetric_index(i, j, Dim))[a] - (i == j ? p : T(0));
+}
+
+/// The stress term of particle a, A = scale * m C^T, with C = GradientCorrection, or C = I
+/// where `correct` is false.
+template <kernels::Real T, int Dim, class ViewT>
+void store_stress_term(const ViewT& v, std::size_t a, const T (&m)[Dim][Dim], bool correct,
+                       T scale) {
+  for (int i = 0; i < Dim; ++i)
+    for (int l = 0; l < Dim; ++l) {
+      T sum = 0;
+      for (int j = 0; j < Dim; ++j)
+        sum += m[i][j] *
+               (correct ? v.template get<fld::GradientCorrection>(l * Dim + j)[a] : T(l == j));
+      v.template get<fld::StressTerm>(i * Dim + l)[a] = sum * scale;
+    }
+}
+
 /// A_a = sigma_a C_a^T / rho_a^2 for solid particles, sigma = -P I + S (in plane), C = M^-1 from
 /// the rate pass: the momentum pass then sums (A_a + A_b) . grad W, i.e. the stress divergence
 /// with the corrected kernel gradient C grad W (Bonet & Lok 1999). The pair force stays
@@ -360,27 +385,15 @@ struct SolidStressTerm {
   void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
     const auto [first, last] = particle_range(cells, block);
     const T* rho = v.template get<fld::Density>();
-    const T* p = v.template get<fld::Pressure>();
     const std::uint8_t* phase = v.template get<fld::PhaseTag>();
     const std::uint8_t* flags = v.template get<fld::Flags>();
     for (std::size_t a = first; a < last; ++a) {
       if (phase[a] != std::uint8_t(kernels::Phase::biofilm))
         continue;
       const bool correct = corrected && !(flags[a] & kernels::flag::fluid_interface);
-      const T inv2 = T(1) / (rho[a] * rho[a]);
       T sigma[Dim][Dim];
-      for (int i = 0; i < Dim; ++i)
-        for (int j = 0; j < Dim; ++j)
-          sigma[i][j] = v.template get<fld::Stress>(fld::symmetric_index(i, j, Dim))[a] -
-                        (i == j ? p[a] : T(0));
-      for (int i = 0; i < Dim; ++i)
-        for (int l = 0; l < Dim; ++l) {
-          T sum = 0;
-          for (int j = 0; j < Dim; ++j)
-            sum += sigma[i][j] *
-                   (correct ? v.template get<fld::GradientCorrection>(l * Dim + j)[a] : T(l == j));
-          v.template get<fld::StressTerm>(i * Dim + l)[a] = sum * inv2;
-        }
+      cauchy_stress(v, a, sigma);
+      store_stress_term(v, a, sigma, correct, T(1) / (rho[a] * rho[a]));
     }
   }
 };

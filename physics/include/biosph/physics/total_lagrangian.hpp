@@ -193,7 +193,6 @@ struct ReferenceStressTerm {
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
     const auto [first, last] = particle_range(cells, block);
-    const T* p = v.template get<fld::Pressure>();
     const std::uint8_t* phase = v.template get<fld::PhaseTag>();
     const std::uint8_t* flags = v.template get<fld::Flags>();
     const T inv2 = T(1 / (rho0 * rho0));
@@ -204,17 +203,14 @@ struct ReferenceStressTerm {
       for (int c = 0; c < Dim * Dim; ++c)
         F[c] = v.template get<fld::DeformationGradient>(c)[a];
       if (!invert_small<T, Dim>(F.data(), F_inv))
-        F_inv = F; // F = I where it could not be formed (ReferenceKinematics)
+        F_inv = F; // a collapsed particle (|J| <= 1e-3): P = J sigma F^-T is about 0 anyway
       const T J = Dim == 2
                       ? F[0] * F[3] - F[1] * F[2]
                       : F[0] * (F[4] * F[8] - F[5] * F[7]) - F[1] * (F[3] * F[8] - F[5] * F[6]) +
                             F[2] * (F[3] * F[7] - F[4] * F[6]);
       const bool correct = corrected && !(flags[a] & kernels::flag::fluid_interface);
       T sigma[Dim][Dim], P[Dim][Dim];
-      for (int i = 0; i < Dim; ++i)
-        for (int j = 0; j < Dim; ++j)
-          sigma[i][j] = v.template get<fld::Stress>(fld::symmetric_index(i, j, Dim))[a] -
-                        (i == j ? p[a] : T(0));
+      cauchy_stress(v, a, sigma);
       for (int i = 0; i < Dim; ++i)
         for (int j = 0; j < Dim; ++j) {
           T sum = 0; // (sigma F^-T)_ij = sum_k sigma_ik F^-1_jk
@@ -222,14 +218,7 @@ struct ReferenceStressTerm {
             sum += sigma[i][k] * F_inv[j * Dim + k];
           P[i][j] = J * sum;
         }
-      for (int i = 0; i < Dim; ++i)
-        for (int l = 0; l < Dim; ++l) {
-          T sum = 0;
-          for (int j = 0; j < Dim; ++j)
-            sum += P[i][j] *
-                   (correct ? v.template get<fld::GradientCorrection>(l * Dim + j)[a] : T(l == j));
-          v.template get<fld::StressTerm>(i * Dim + l)[a] = sum * inv2;
-        }
+      store_stress_term(v, a, P, correct, inv2);
     }
   }
 };
