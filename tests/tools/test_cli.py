@@ -77,6 +77,19 @@ def main():
           and "list biofilm bodies before the fluid" in r.stderr,
           "a biofilm body inside an earlier fluid box exits 2: " + r.stderr.strip()[:120])
 
+    # a total-Lagrangian solid that nothing anchors, in a case with walls, is warned about:
+    # walls do not act on it (docs/solid.md)
+    loose = os.path.join(a.work, "loose_block.toml")
+    open(loose, "w").write(text.replace("anchored = true", "anchored = false"))
+    r = run([exe, "run", loose, "--out", os.path.join(a.work, "loose"), "--set",
+             "resolution.dx=6e-6", "--set", "run.max_steps=1"])
+    check(r.returncode == 0 and "walls do not act on the solid" in r.stderr,
+          "an unanchored total-Lagrangian solid beside walls is warned about")
+    r = run([exe, "run", example, "--out", os.path.join(a.work, "anchored"), "--set",
+             "resolution.dx=6e-6", "--set", "run.max_steps=1"])
+    check(r.returncode == 0 and "walls do not act" not in r.stderr,
+          "the anchored block of example 3.1 is not warned about")
+
     # a short coupled run (example 3.1, coarse) writes the tip displacement into the monitor
     out31 = os.path.join(a.work, "example_3_1")
     r = run([exe, "run", example, "--out", out31, "--set", "resolution.dx=6e-6",
