@@ -138,21 +138,28 @@ struct SolidParams {
   }
 };
 
+/// The determinant of a Dim x Dim row-major matrix (by cofactors of the first row).
+template <class T, int Dim>
+T determinant_small(const T* m) {
+  if constexpr (Dim == 2)
+    return m[0] * m[3] - m[1] * m[2];
+  else
+    return m[0] * (m[4] * m[8] - m[5] * m[7]) + m[1] * (m[5] * m[6] - m[3] * m[8]) +
+           m[2] * (m[3] * m[7] - m[4] * m[6]);
+}
+
 /// The inverse of a Dim x Dim row-major matrix of order-one entries (a moment matrix, a
 /// deformation gradient); false (inv untouched) where |det| <= 1e-3: a near-isolated particle.
 template <class T, int Dim>
 bool invert_small(const T* m, std::array<T, Dim * Dim>& inv) {
+  const T det = determinant_small<T, Dim>(m);
+  if (!(std::abs(det) > T(1e-3))) // M = I on a full lattice
+    return false;
   if constexpr (Dim == 2) {
-    const T det = m[0] * m[3] - m[1] * m[2];
-    if (!(std::abs(det) > T(1e-3))) // M = I on a full lattice
-      return false;
     inv = {m[3] / det, -m[1] / det, -m[2] / det, m[0] / det};
   } else {
     const T c00 = m[4] * m[8] - m[5] * m[7], c01 = m[5] * m[6] - m[3] * m[8],
             c02 = m[3] * m[7] - m[4] * m[6];
-    const T det = m[0] * c00 + m[1] * c01 + m[2] * c02;
-    if (!(std::abs(det) > T(1e-3)))
-      return false;
     inv = {c00 / det, (m[2] * m[7] - m[1] * m[8]) / det, (m[1] * m[5] - m[2] * m[4]) / det,
            c01 / det, (m[0] * m[8] - m[2] * m[6]) / det, (m[2] * m[3] - m[0] * m[5]) / det,
            c02 / det, (m[1] * m[6] - m[0] * m[7]) / det, (m[0] * m[4] - m[1] * m[3]) / det};

@@ -111,7 +111,6 @@ struct ReferenceKinematics : ReferencePairs<T, Dim> {
   std::array<T*, Dim * Dim> first{};  ///< F (full step) or L (half step)
   std::array<T*, Dim * Dim> second{}; ///< C0 (full step); unused at the half step
   T* density_rate = nullptr;          ///< half step only
-  T length_scale = 1;                 ///< dx, for the singularity test of M0 and F
 
   template <class V>
   struct Side {
@@ -204,10 +203,7 @@ struct ReferenceStressTerm {
         F[c] = v.template get<fld::DeformationGradient>(c)[a];
       if (!invert_small<T, Dim>(F.data(), F_inv))
         F_inv = F; // a collapsed particle (|J| <= 1e-3): P = J sigma F^-T is about 0 anyway
-      const T J = Dim == 2
-                      ? F[0] * F[3] - F[1] * F[2]
-                      : F[0] * (F[4] * F[8] - F[5] * F[7]) - F[1] * (F[3] * F[8] - F[5] * F[6]) +
-                            F[2] * (F[3] * F[7] - F[4] * F[6]);
+      const T J = determinant_small<T, Dim>(F.data());
       const bool correct = corrected && !(flags[a] & kernels::flag::fluid_interface);
       T sigma[Dim][Dim], P[Dim][Dim];
       cauchy_stress(v, a, sigma);
