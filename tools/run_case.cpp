@@ -6,6 +6,7 @@
 #include "biosph/graph/coupled_model.hpp"
 #include "biosph/io/checkpoint.hpp"
 #include "biosph/io/snapshot.hpp"
+#include "biosph/physics/flux_drive.hpp"
 #include "biosph/physics/geometry.hpp"
 #include "biosph/physics/hydrostatic.hpp"
 
@@ -109,6 +110,8 @@ Setup<T, Dim> make_setup(const io::Case& c) {
   for (int a = 0; a < Dim; ++a)
     m.g[a] = T(c.gravity[a] + c.body_force[a]);
   m.g_ramp = c.ramp_time;
+  if (c.has_fluid && c.has_solid) // a flux drive's pressure gradient pushes on the solid's volume
+    m.solid_drive_scale = c.fluid_density / c.solid_density;
   m.skin = T(c.skin * c.dx);
   s.has_fluid = c.has_fluid;
   s.has_solid = c.has_solid;
@@ -505,6 +508,27 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
   std::map<std::string, double> probe_next; // next sample time per probe
   std::size_t phase_index = 0;              // the [[phase]] running now
   double phase_start = 0;
+  // The running phase's flux drive, if it has one (physics/flux_drive.hpp).
+  std::optional<physics::FluxDrive> drive;
+  auto make_drive = [&](double applied) {
+    drive.reset();
+    if (c.phases.empty() || phase_index >= c.phases.size() || !c.phases[phase_index].has_flux())
+      return;
+    const auto& ph = c.phases[phase_index];
+    physics::FluxDriveParams p;
+    p.axis = ph.flux_axis;
+    p.flux = ph.flux;
+    p.relaxation = ph.flux_relaxation;
+    p.length = c.domain_upper[std::size_t(p.axis)] - c.domain_lower[std::size_t(p.axis)];
+    p.rho0 = c.fluid_density;
+    p.validate(Dim);
+    drive.emplace(p, applied);
+  };
+  // the monitor's flux columns follow the axis of the first phase with a drive
+  const auto flux_phase = std::find_if(c.phases.begin(), c.phases.end(),
+                                       [](const io::RunPhase& p) { return p.has_flux(); });
+  const bool monitor_flux = flux_phase != c.phases.end();
+  const int flux_axis = monitor_flux ? flux_phase->flux_axis : 0;
 
   const std::string precision = std::is_same_v<T, float> ? "float" : "double";
   const auto checkpoint_path = opt.output / (c.name + "_checkpoint.h5");
@@ -530,6 +554,8 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
       k.reals["next_probe." + name] = t;
     k.counts["phase"] = phase_index;
     k.reals["phase_start"] = phase_start;
+    if (drive)
+      k.reals["flux_drive"] = drive->applied();
     for_each_field<T, Dim>(kernels::AllFields{}, [&](auto tag) {
       using Tag = decltype(tag);
       for (int comp = 0; comp < Tag::components(Dim); ++comp) {
@@ -606,6 +632,7 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
         probe_next[p.name] = k.real("next_probe." + p.name);
     phase_index = std::size_t(k.count("phase"));
     phase_start = k.real("phase_start");
+    make_drive(k.reals.count("flux_drive") ? k.real("flux_drive") : 0.0);
     last_snapshot = last_monitor = st.time; // the run that wrote it wrote both at this time
   } else {
     vv.initialise();
@@ -626,6 +653,9 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
             << "],particles,biofilm_max_speed [m/s]";
     for (int a = 0; a < Dim; ++a)
       monitor << ",tip_displacement_" << char('x' + a) << " [m]";
+    if (monitor_flux)
+      monitor << ",fluid_flux_" << char('x' + flux_axis) << (Dim == 2 ? " [m^2/s]" : " [m^3/s]")
+              << ",drive_" << char('x' + flux_axis) << " [m/s^2]";
     monitor << "\n";
   }
   monitor.precision(17);
@@ -633,7 +663,7 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
     double kinetic_energy, max_speed, biofilm_max_speed;
   };
   auto write_monitor = [&]() -> Monitored {
-    double ke = 0, vmax = 0, vmax_biofilm = 0;
+    double ke = 0, vmax = 0, vmax_biofilm = 0, fluid_momentum_along = 0;
     std::array<double, Dim> tip_displacement;
     tip_displacement.fill(std::numeric_limits<double>::quiet_NaN());
     std::array<double, 4> phase_mass{}; // by kernels::Phase
@@ -648,6 +678,10 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
         v2 += double(buf.template span<fld::Velocity>(d)[i]) *
               double(buf.template span<fld::Velocity>(d)[i]);
       ke += 0.5 * double(m[i]) * v2;
+      if (phase[i] == std::uint8_t(kernels::Phase::fluid) ||
+          phase[i] == std::uint8_t(kernels::Phase::detached))
+        fluid_momentum_along +=
+            double(m[i]) * double(buf.template span<fld::Velocity>(flux_axis)[i]);
       vmax = std::max(vmax, std::sqrt(v2));
       if (phase[i] == std::uint8_t(kernels::Phase::biofilm))
         vmax_biofilm = std::max(vmax_biofilm, std::sqrt(v2));
@@ -663,6 +697,14 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
             << vmax_biofilm;
     for (int a = 0; a < Dim; ++a)
       monitor << "," << tip_displacement[a];
+    if (monitor_flux) {
+      const double fluid_mass = phase_mass[std::size_t(kernels::Phase::fluid)] +
+                                phase_mass[std::size_t(kernels::Phase::detached)];
+      const double length =
+          c.domain_upper[std::size_t(flux_axis)] - c.domain_lower[std::size_t(flux_axis)];
+      monitor << "," << (fluid_mass > 0 ? fluid_momentum_along / (c.fluid_density * length) : 0.0)
+              << "," << vv.drive()[std::size_t(flux_axis)];
+    }
     monitor << "\n";
     monitor.flush();
     if (!monitor)
@@ -738,6 +780,8 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
   auto start_phase = [&] {
     const auto& ph = c.phases[phase_index];
     phase_start = vv.time();
+    // the accelerations of the last step hold the drive it ran with (none, or the last phase's)
+    make_drive(ph.has_flux() ? vv.drive()[std::size_t(ph.flux_axis)] : 0.0);
     if (!ph.walls.empty()) {
       const auto [first, last] = s.ids.at(ph.walls);
       const auto id = buf.template span<fld::Id>();
@@ -807,6 +851,7 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
       target = std::min(target, next_chk);
     if (vv.time() + dt > target)
       dt = target - vv.time();
+    vv.set_drive(drive ? drive->update(buf) : std::array<double, 3>{});
     vv.step(dt);
     const double t = vv.time();
     bool phase_over =

@@ -42,8 +42,9 @@ const std::vector<std::string>& probe_keys() {
   return k;
 }
 const std::vector<std::string>& phase_keys() {
-  static const std::vector<std::string> k{"name",         "duration", "stop_when",
-                                          "min_duration", "walls",    "wall_velocity"};
+  static const std::vector<std::string> k{"name",         "duration",  "stop_when",
+                                          "min_duration", "walls",     "wall_velocity",
+                                          "flux",         "flux_axis", "flux_relaxation"};
   return k;
 }
 const std::vector<std::string>& geometry_keys() {
@@ -725,6 +726,34 @@ Case parse_case(const std::string& text, const std::string& file,
                   ph.wall_velocity[j] = r.number(e, at + ".wall_velocity");
                 });
       }
+      const auto* flux = entry.get("flux");
+      const auto* relax = entry.get("flux_relaxation");
+      if (bool(flux) != bool(relax))
+        r.fail(flux ? flux : relax, at, "flux and flux_relaxation go together");
+      if (const auto* axis = entry.get("flux_axis"); axis && !flux)
+        r.fail(axis, at + ".flux_axis", "names the axis of a flux, but this phase has no flux");
+      if (flux) {
+        ph.flux = r.number(*flux, at + ".flux");
+        if (!std::isfinite(ph.flux))
+          r.fail(flux, at + ".flux", "must be finite");
+        ph.flux_relaxation = r.number(*relax, at + ".flux_relaxation");
+        if (!(ph.flux_relaxation > 0) || !std::isfinite(ph.flux_relaxation))
+          r.fail(relax, at + ".flux_relaxation", "must be > 0 s");
+        std::string axis = "x";
+        if (const auto* a = entry.get("flux_axis"))
+          axis = r.string(*a, at + ".flux_axis");
+        const std::string axes = std::string("xyz").substr(0, std::size_t(dim));
+        const auto k = axes.find(axis);
+        if (axis.size() != 1 || k == std::string::npos)
+          r.fail(entry.get("flux_axis"), at + ".flux_axis",
+                 "\"" + axis + "\" is not an axis of this " + std::to_string(dim) + "D case");
+        ph.flux_axis = int(k);
+        if (!c.periodic[k])
+          r.fail(entry.get("flux_axis") ? entry.get("flux_axis") : flux, at + ".flux",
+                 "a flux drive needs a periodic axis: domain.periodic is false along " + axis);
+        if (!c.has_fluid)
+          r.fail(flux, at + ".flux", "drives the fluid, but the case has none");
+      }
       c.phases.push_back(ph);
     }
   }
@@ -908,6 +937,9 @@ std::string Case::describe() const {
       << (p.min_duration > 0 ? " after " + fmt_double(p.min_duration) + " s" : "");
     if (!p.walls.empty())
       s << ", walls \"" << p.walls << "\" at " << v(p.wall_velocity) << " m/s";
+    if (p.has_flux())
+      s << ", flux " << fmt_double(p.flux) << (dimension == 2 ? " m^2/s" : " m^3/s") << " along "
+        << char('x' + p.flux_axis) << " relaxed over " << fmt_double(p.flux_relaxation) << " s";
     s << "\n";
   }
   for (std::size_t i = 0; i < probes.size(); ++i) {

@@ -104,6 +104,9 @@ min_duration = 0.25
 name = "shear"
 walls = "plates"
 wall_velocity = [0.5, 0.0, 0.0]
+flux = 2.5e-4
+flux_axis = "z"
+flux_relaxation = 0.05
 
 [run]
 end_time = 3.5
@@ -204,6 +207,11 @@ TEST_CASE("case file: every documented key is read into its value") {
   CHECK(c.phases[1].min_duration == 0);
   CHECK(c.phases[1].walls == "plates");
   CHECK(c.phases[1].wall_velocity == std::array<double, 3>{0.5, 0, 0});
+  CHECK(!c.phases[0].has_flux());
+  CHECK(c.phases[1].has_flux());
+  CHECK(c.phases[1].flux == 2.5e-4);
+  CHECK(c.phases[1].flux_axis == 2);
+  CHECK(c.phases[1].flux_relaxation == 0.05);
   CHECK(c.end_time == 3.5);
   CHECK(c.time_step_safety == 0.5);
   CHECK(c.skin == 0.2);
@@ -266,6 +274,7 @@ TEST_CASE("case file: every documented key is read into its value") {
   CHECK(text.find("fluid.viscosity = 0.0025 Pa s") != std::string::npos);
   CHECK(text.find("geometry[1] = \"plates\" walls") != std::string::npos);
   CHECK(text.find("phase[1] = \"shear\"") != std::string::npos);
+  CHECK(text.find("flux 0.00025 m^3/s along z relaxed over 0.05 s") != std::string::npos);
   CHECK(text.find("probe[1] = \"line\", 5 point(s)") != std::string::npos);
 }
 
@@ -301,11 +310,11 @@ TEST_CASE("case file: each broken file under tests/io/broken is refused with its
 TEST_CASE("case file: --set overrides are applied before validation, and checked") {
   const auto c = io::parse_case(full_case, "full.toml",
                                 {"fluid.viscosity=4e-3", "case.name=tank", "run.max_steps=7",
-                                 "domain.periodic=[false, false, false]"});
+                                 "domain.periodic=[false, false, true]"});
   CHECK(c.fluid_viscosity == 4e-3);
   CHECK(c.name == "tank");
   CHECK(c.max_steps == 7);
-  CHECK(c.periodic == std::array<bool, 3>{false, false, false});
+  CHECK(c.periodic == std::array<bool, 3>{false, false, true});
   CHECK_THROWS_WITH_AS(io::parse_case(full_case, "full.toml", {"fluid.viscosty=1"}),
                        doctest::Contains("did you mean 'fluid.viscosity'"), io::CaseError);
   CHECK_THROWS_WITH_AS(io::parse_case(full_case, "full.toml", {"fluid.viscosity=-1"}),

@@ -86,6 +86,40 @@ TEST_CASE("integrator: constant acceleration lands on the exact parabola") {
   }
 }
 
+TEST_CASE("integrator: a flux drive's acceleration joins g, scaled for solids, not for walls") {
+  Particles p;
+  // particle ids 0..3: fluid, biofilm, wall, detached
+  const Phase phases[4] = {Phase::fluid, Phase::biofilm, Phase::wall, Phase::detached};
+  for (std::size_t i = 0; i < 4; ++i)
+    p.buf.span<field::PhaseTag>()[p.index(i)] = std::uint8_t(phases[i]);
+  Integrator::Settings s;
+  s.body_force.g = {0.25, -1.5};
+  s.body_force.solid_drive_scale = 0.8; // rho_f / rho_s
+  s.update_density = false;
+  Integrator vv(p.buf, p.cells, s);
+  vv.initialise();
+  const double drive = 0.5, dt = 0.01;
+  vv.set_drive({drive, 0, 0});
+  const int n = 100;
+  for (int k = 0; k < n; ++k)
+    vv.step(dt);
+  const double t = n * dt, v0[4] = {0.3, 0, -0.4, 0.05};
+  // a^0 = g (initialise ran before the drive was set), every later a^k = g + drive; velocity
+  // Verlet then gives v = v0 + a t - (a - g) dt / 2, exact up to round-off
+  const double a_x[4] = {0.25 + drive, 0.25 + 0.8 * drive, 0, 0.25 + drive};
+  for (std::size_t i = 0; i < 4; ++i) {
+    const double expected =
+        phases[i] == Phase::wall ? v0[i] : v0[i] + a_x[i] * t - (a_x[i] - 0.25) * dt / 2;
+    CHECK(std::abs(p.v(i, 0) - expected) < 1e-12);
+  }
+  // Eq. 28's g: the fluid's, or the solid's share
+  const auto g_fluid = s.body_force.at(StepInfo{0, dt, 0, {drive, 0, 0}});
+  const auto g_solid = s.body_force.at(StepInfo{0, dt, 0, {drive, 0, 0}}, Phase::biofilm);
+  CHECK(g_fluid[0] == doctest::Approx(0.25 + drive));
+  CHECK(g_solid[0] == doctest::Approx(0.25 + 0.8 * drive));
+  CHECK(g_fluid[1] == -1.5);
+}
+
 namespace {
 double oscillator_energy(Particles& p, double omega2) {
   double e = 0;

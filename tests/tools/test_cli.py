@@ -253,6 +253,68 @@ def main():
              "--set", 'case.precision="float"'])
     check(r.returncode == 2 and "double" in r.stderr, "a checkpoint of another precision is refused")
 
+    # a flux drive (docs/fsi.md, "The channel's flux") holds the flux of the periodic channel:
+    # the same Poiseuille channel driven by its steady flux instead of its body force needs
+    # that body force back, as the Stokes problem is linear (the body-force run's own flux is
+    # the oracle: it carries the discretisation's error too), and within the discretisation's
+    # error of the analytic a = 12 nu Q / H^3
+    steady = os.path.join(a.work, "poiseuille_steady")
+    r = run([exe, "run", case, "--out", steady, "--set", "run.end_time=1.0",
+             "--set", "output.every=0.5"])
+    check(r.returncode == 0, "the Poiseuille channel runs to its steady state (t = 1 s)")
+    with h5py.File(sorted(glob.glob(os.path.join(steady, "snapshots/*.h5")))[-1], "r") as f:
+        g = f["snapshot"]
+        fluid = g["phase"][()] == 0
+        flux_F = 5e-5 ** 2 * g["velocity"][()][fluid, 0].sum() / 4e-4  # sum m u / (rho0 L)
+    nu, F, H = 1e-6, 2e-4, 1e-3
+    driven_text = open(case).read().replace("body_force = [2.0e-4, 0.0]", "body_force = [0.0, 0.0]")
+    driven_text += ("\n[[phase]]\nname = \"driven\"\nflux = " + repr(flux_F)
+                    + "\nflux_relaxation = 0.02\n")
+    driven = os.path.join(a.work, "poiseuille_flux.toml")
+    open(driven, "w").write(driven_text)
+    out_d = os.path.join(a.work, "poiseuille_flux")
+    r = run([exe, "run", driven, "--out", out_d, "--set", "run.end_time=1.0",
+             "--set", "output.every=0.5", "--set", "output.monitor_every=0.01"])
+    check(r.returncode == 0, "the flux-driven channel runs: " + r.stderr.strip()[-160:])
+    with open(os.path.join(out_d, "poiseuille_monitor.csv")) as f:
+        rows = list(csv.reader(f))
+    names = [h.split(" [")[0] for h in rows[0]]
+    check("fluid_flux_x" in names and "drive_x" in names and "drive_x [m/s^2]" in rows[0],
+          "a driven run's monitor carries the flux and the drive, with units")
+    late = [row for row in rows[1:] if float(row[0]) >= 0.8]
+    drive = np.mean([float(row[names.index("drive_x")]) for row in late])
+    flux = np.mean([float(row[names.index("fluid_flux_x")]) for row in late])
+    check(abs(flux - flux_F) < 1e-3 * flux_F,
+          f"the drive holds the flux: {flux:.6e} against the target {flux_F:.6e} m^2/s")
+    check(abs(drive - F) < 1e-3 * F,
+          f"the drive settles at the body force that gives this flux: {drive:.5e} against {F}")
+    exact = 12 * nu * flux_F / H ** 3
+    check(abs(drive - exact) < 0.02 * exact,
+          f"and within 2 % of 12 nu Q / H^3 = {exact:.5e} ({100 * (drive / exact - 1):+.2f} %)")
+    # the controller's state is in the checkpoint: a driven run resumed mid-way is bit for bit
+    # (T = 0.045 s, on the snapshot grid, so that both runs take the same steps)
+    direct_d, split_d = os.path.join(a.work, "flux_direct"), os.path.join(a.work, "flux_split")
+    r1 = run([exe, "run", driven, "--out", direct_d, "--set", "run.end_time=0.09"])
+    r2 = run([exe, "run", driven, "--out", split_d, "--set", "run.end_time=0.045"])
+    chk_d = os.path.join(split_d, "poiseuille_checkpoint.h5")
+    r3 = run([exe, "run", driven, "--out", split_d, "--set", "run.end_time=0.09",
+              "--resume", chk_d])
+    check(r1.returncode == 0 and r2.returncode == 0 and r3.returncode == 0,
+          "a driven run to 2T, to T, and resumed to 2T")
+    with h5py.File(os.path.join(direct_d, "poiseuille_checkpoint.h5"), "r") as fa, \
+            h5py.File(chk_d, "r") as fb:
+        ga, gb = fa["checkpoint/arrays"], fb["checkpoint/arrays"]
+        check(all(np.array_equal(ga[k][()], gb[k][()]) for k in ga)
+              and fa["checkpoint"].attrs["real:flux_drive"]
+              == fb["checkpoint"].attrs["real:flux_drive"],
+              "a driven run resumed from its checkpoint is bit for bit, the drive's state too")
+    bad_axis = driven_text.replace("flux_relaxation = 0.02", "flux_relaxation = 0.02\nflux_axis = \"y\"")
+    bad = os.path.join(a.work, "flux_bad_axis.toml")
+    open(bad, "w").write(bad_axis)
+    r = run([exe, "check", bad])
+    check(r.returncode == 2 and "phase[0].flux" in r.stderr and "periodic" in r.stderr,
+          "a flux along a walled axis is refused, naming the key: " + r.stderr.strip()[:140])
+
     # phases: the Couette plate rests for 0.03 s, then moves; a second case stops on a rule
     couette = open(os.path.join(a.root, "tools/cases/couette.toml")).read()
     couette = couette.replace('type = "walls"          # the moving top plate',

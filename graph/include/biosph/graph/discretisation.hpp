@@ -19,13 +19,17 @@ struct Discretisation {
   kernels::KernelShape kernel_shape = kernels::KernelShape::cubic_spline;
   std::array<T, Dim> g{}; ///< gravity + driving force [m/s^2]
   double g_ramp = 0;      ///< ramp g in over this time [s]
-  T skin = 0;             ///< re-sort distance [m]
+  /// rho_f / rho_s: the share of a flux drive's acceleration a solid takes (BodyForce).
+  double solid_drive_scale = 1;
+  T skin = 0; ///< re-sort distance [m]
   /// The hydrostatic split (physics/hydrostatic_field.hpp): when set, every pressure the sums
   /// carry is p - p_h(x) and the body force is g - (rho_f / rho) g_gravity.
   std::optional<physics::HydrostaticField<Dim>> hydrostatic_split;
 
   /// The body force every stage that depends on g, its ramp or the split shares.
-  physics::BodyForce<T, Dim> body_force() const { return {g, g_ramp, hydrostatic_split}; }
+  physics::BodyForce<T, Dim> body_force() const {
+    return {g, g_ramp, hydrostatic_split, solid_drive_scale};
+  }
 
   kernels::SmoothingKernel<T, Dim> kernel() const {
     return kernels::SmoothingKernel<T, Dim>::from_spacing(dx, h_over_dx, kernel_shape);

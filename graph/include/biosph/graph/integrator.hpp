@@ -110,7 +110,7 @@ class VelocityVerlet {
     assemble();
     time_ = time;
     rebuild();
-    forces_.run({time_, 0, steps_});
+    forces_.run({time_, 0, steps_, drive_});
   }
 
  private:
@@ -140,7 +140,7 @@ class VelocityVerlet {
       throw std::logic_error("VelocityVerlet::step before initialise()");
     if (!(dt > 0) || !std::isfinite(dt))
       throw std::invalid_argument("VelocityVerlet::step: dt = " + std::to_string(dt));
-    const physics::StepInfo info{time_, dt, steps_};
+    const physics::StepInfo info{time_, dt, steps_, drive_};
     start_.run(info);
     const auto t0 = std::chrono::steady_clock::now();
     const double half_move = double(max_speed()) * dt / 2; // both drifts use v^{n+1/2}
@@ -169,6 +169,11 @@ class VelocityVerlet {
     });
     return physics::stable_time_step(rule, double(max_speed()), std::max(a_max, 0.0));
   }
+
+  /// The uniform driving acceleration of the next steps (StepInfo::drive), set between steps
+  /// by a flux drive (physics/flux_drive.hpp).
+  void set_drive(const std::array<double, 3>& drive) { drive_ = drive; }
+  const std::array<double, 3>& drive() const { return drive_; }
 
   double time() const { return time_; }
   std::uint64_t steps() const { return steps_; }
@@ -242,6 +247,7 @@ class VelocityVerlet {
   std::vector<std::function<void(Pipeline<T, Dim>&)>> state_stages_, force_stages_;
   bool initialised_ = false;
   double time_ = 0;
+  std::array<double, 3> drive_{};
   double moved_ = 0; // bound on any particle's displacement since the last sort [m]
   double rebuild_seconds_ = 0, reduce_seconds_ = 0;
   std::uint64_t steps_ = 0, steps_since_rebuild_ = 0, rebuilds_ = 0;

@@ -55,6 +55,13 @@ struct RunPhase {
   double min_duration = 0; ///< [s]; the stop rule is not checked before the phase is this old
   std::string walls;       ///< "" or the name of a walls geometry whose velocity is set
   std::array<double, 3> wall_velocity{};
+  /// A flux drive (docs/case-file.md): while this phase runs, a uniform driving acceleration
+  /// holds the fluid's volume flux along the periodic axis `flux_axis` at `flux`, relaxing
+  /// errors over `flux_relaxation`. flux_relaxation 0: no drive.
+  double flux = 0;            ///< [m^2/s in 2D, m^3/s in 3D]
+  int flux_axis = 0;          ///< 0, 1, 2 for "x", "y", "z"
+  double flux_relaxation = 0; ///< [s]
+  bool has_flux() const { return flux_relaxation > 0; }
   int line = 0;
 };
 

@@ -627,8 +627,8 @@ struct WallExtrapolationStage {
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
     const double t = info.time + info.dt;
-    wall_extrapolation(cells, kernel, v, fluid, body_force.at(t), body_force.reference(t), backend,
-                       block);
+    wall_extrapolation(cells, kernel, v, fluid, body_force.at(info), body_force.reference(t),
+                       backend, block);
   }
 };
 

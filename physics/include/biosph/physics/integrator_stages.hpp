@@ -101,6 +101,10 @@ struct BodyForce {
   std::array<T, Dim> g{};                     ///< gravity plus a uniform driving force [m/s^2]
   double ramp_time = 0;                       ///< t_d [s]; 0: full g from the start
   std::optional<HydrostaticField<Dim>> split; ///< the hydrostatic split's p_h, if on
+  /// What a solid particle feels of StepInfo::drive: a flux drive stands for a mean pressure
+  /// gradient, which pushes on a body's volume, so a solid of density rho_s takes
+  /// rho_f / rho_s of the fluid's acceleration (1 when there is no fluid).
+  double solid_drive_scale = 1;
 
   /// Fraction of g applied at time t.
   double ramp(double t) const {
@@ -110,12 +114,14 @@ struct BodyForce {
   }
   /// What the hydrostatic split subtracts at time t (nothing without it).
   PressureReference<Dim> reference(double t) const { return {split, ramp(t)}; }
-  /// The ramped body force at time t, for stages that need g itself (wall extrapolation).
-  std::array<T, Dim> at(double t) const {
+  /// The body force on a particle of `phase` at the end of the step, for stages that need g
+  /// itself (Eq. 28's wall extrapolation): the ramped g plus the step's drive.
+  std::array<T, Dim> at(const StepInfo& info, kernels::Phase phase = kernels::Phase::fluid) const {
     std::array<T, Dim> g_t = g;
-    const double f = ramp(t);
-    for (auto& x : g_t)
-      x = T(f * double(x));
+    const double f = ramp(info.time + info.dt);
+    const double drive_scale = phase == kernels::Phase::biofilm ? solid_drive_scale : 1.0;
+    for (int d = 0; d < Dim; ++d)
+      g_t[d] = T(f * double(g[d]) + drive_scale * info.drive[d]);
     return g_t;
   }
   template <class Cells>
@@ -123,7 +129,7 @@ struct BodyForce {
                   const StepInfo& info) const {
     const auto [first, last] = particle_range(cells, block);
     const double t = info.time + info.dt; // the force at the end of the step
-    const auto g_t = at(t);
+    const auto g_fluid = at(info), g_solid = at(info, kernels::Phase::biofilm);
     const auto reference = this->reference(t);
     const std::uint8_t* phase = v.template get<fld::PhaseTag>();
     const T* rho = v.template get<fld::Density>();
@@ -132,9 +138,12 @@ struct BodyForce {
       // rho_h g_h; without the split the density is not read (a particle set for the
       // integrator alone may have none).
       const T weight_h = T(reference.density() * reference.gravity()[d]);
-      for (std::size_t i = first; i < last; ++i)
-        if (phase[i] != std::uint8_t(kernels::Phase::wall))
-          a[i] = reference ? g_t[d] - weight_h / rho[i] : g_t[d];
+      for (std::size_t i = first; i < last; ++i) {
+        if (phase[i] == std::uint8_t(kernels::Phase::wall))
+          continue;
+        const T g_i = phase[i] == std::uint8_t(kernels::Phase::biofilm) ? g_solid[d] : g_fluid[d];
+        a[i] = reference ? g_i - weight_h / rho[i] : g_i;
+      }
     }
   }
 };

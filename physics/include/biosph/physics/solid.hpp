@@ -700,8 +700,8 @@ struct SolidWallStressStage {
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
     const double t = info.time + info.dt;
-    solid_wall_stress(cells, kernel, v, rho0, body_force.at(t), body_force.reference(t), backend,
-                      block);
+    solid_wall_stress(cells, kernel, v, rho0, body_force.at(info, kernels::Phase::biofilm),
+                      body_force.reference(t), backend, block);
   }
 };
 

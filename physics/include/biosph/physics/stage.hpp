@@ -9,6 +9,7 @@
 #include "biosph/kernels/gather.hpp"
 #include "biosph/kernels/particle_buffer.hpp"
 
+#include <array>
 #include <concepts>
 #include <cstddef>
 #include <cstdint>
@@ -23,6 +24,9 @@ struct StepInfo {
   double time = 0; ///< simulated time at the start of the step [s]
   double dt = 0;   ///< step size [s]
   std::uint64_t step = 0;
+  /// A uniform driving acceleration over this step [m/s^2], set between steps by a flux drive
+  /// (physics/flux_drive.hpp); BodyForce adds it to g. Zero without one.
+  std::array<double, 3> drive{};
 };
 
 /// How a stage may be split: over blocks of cells (each call writes only the particles of its
