@@ -509,12 +509,7 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
   std::size_t phase_index = 0;              // the [[phase]] running now
   double phase_start = 0;
   // The running phase's flux drive, if it has one (physics/flux_drive.hpp).
-  std::optional<physics::FluxDrive> drive;
-  auto make_drive = [&](double applied) {
-    drive.reset();
-    if (c.phases.empty() || phase_index >= c.phases.size() || !c.phases[phase_index].has_flux())
-      return;
-    const auto& ph = c.phases[phase_index];
+  auto drive_params = [&](const io::RunPhase& ph) {
     physics::FluxDriveParams p;
     p.axis = ph.flux_axis;
     p.flux = ph.flux;
@@ -522,13 +517,21 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
     p.length = c.domain_upper[std::size_t(p.axis)] - c.domain_lower[std::size_t(p.axis)];
     p.rho0 = c.fluid_density;
     p.validate(Dim);
-    drive.emplace(p, applied);
+    return p;
   };
-  // the monitor's flux columns follow the axis of the first phase with a drive
+  std::optional<physics::FluxDrive> drive;
+  auto make_drive = [&](double applied) {
+    drive.reset();
+    if (phase_index < c.phases.size() && c.phases[phase_index].has_flux())
+      drive.emplace(drive_params(c.phases[phase_index]), applied);
+  };
+  // the monitor's flux columns: along the axis of the first phase with a drive
   const auto flux_phase = std::find_if(c.phases.begin(), c.phases.end(),
                                        [](const io::RunPhase& p) { return p.has_flux(); });
-  const bool monitor_flux = flux_phase != c.phases.end();
-  const int flux_axis = monitor_flux ? flux_phase->flux_axis : 0;
+  std::optional<physics::FluxDrive> flux_meter;
+  if (flux_phase != c.phases.end())
+    flux_meter.emplace(drive_params(*flux_phase));
+  const int flux_axis = flux_meter ? flux_meter->params().axis : 0;
 
   const std::string precision = std::is_same_v<T, float> ? "float" : "double";
   const auto checkpoint_path = opt.output / (c.name + "_checkpoint.h5");
@@ -653,7 +656,7 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
             << "],particles,biofilm_max_speed [m/s]";
     for (int a = 0; a < Dim; ++a)
       monitor << ",tip_displacement_" << char('x' + a) << " [m]";
-    if (monitor_flux)
+    if (flux_meter)
       monitor << ",fluid_flux_" << char('x' + flux_axis) << (Dim == 2 ? " [m^2/s]" : " [m^3/s]")
               << ",drive_" << char('x' + flux_axis) << " [m/s^2]";
     monitor << "\n";
@@ -663,7 +666,7 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
     double kinetic_energy, max_speed, biofilm_max_speed;
   };
   auto write_monitor = [&]() -> Monitored {
-    double ke = 0, vmax = 0, vmax_biofilm = 0, fluid_momentum_along = 0;
+    double ke = 0, vmax = 0, vmax_biofilm = 0;
     std::array<double, Dim> tip_displacement;
     tip_displacement.fill(std::numeric_limits<double>::quiet_NaN());
     std::array<double, 4> phase_mass{}; // by kernels::Phase
@@ -678,10 +681,6 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
         v2 += double(buf.template span<fld::Velocity>(d)[i]) *
               double(buf.template span<fld::Velocity>(d)[i]);
       ke += 0.5 * double(m[i]) * v2;
-      if (phase[i] == std::uint8_t(kernels::Phase::fluid) ||
-          phase[i] == std::uint8_t(kernels::Phase::detached))
-        fluid_momentum_along +=
-            double(m[i]) * double(buf.template span<fld::Velocity>(flux_axis)[i]);
       vmax = std::max(vmax, std::sqrt(v2));
       if (phase[i] == std::uint8_t(kernels::Phase::biofilm))
         vmax_biofilm = std::max(vmax_biofilm, std::sqrt(v2));
@@ -697,14 +696,8 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
             << vmax_biofilm;
     for (int a = 0; a < Dim; ++a)
       monitor << "," << tip_displacement[a];
-    if (monitor_flux) {
-      const double fluid_mass = phase_mass[std::size_t(kernels::Phase::fluid)] +
-                                phase_mass[std::size_t(kernels::Phase::detached)];
-      const double length =
-          c.domain_upper[std::size_t(flux_axis)] - c.domain_lower[std::size_t(flux_axis)];
-      monitor << "," << (fluid_mass > 0 ? fluid_momentum_along / (c.fluid_density * length) : 0.0)
-              << "," << vv.drive()[std::size_t(flux_axis)];
-    }
+    if (flux_meter)
+      monitor << "," << flux_meter->flux(buf) << "," << vv.drive()[std::size_t(flux_axis)];
     monitor << "\n";
     monitor.flush();
     if (!monitor)
