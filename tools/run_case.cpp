@@ -504,6 +504,12 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
   const double chk_every = c.checkpoint_every > 0 ? c.checkpoint_every : 0;
   double next_out = out_every, next_mon = mon_every, next_chk = chk_every;
   double last_dt = 0, last_snapshot = -1, last_monitor = -1;
+  // the tip's displacement at the last monitor sample (NaN before the first): tip_speed is its
+  // mean speed since then, which averages out the surface particles' rattle in the flow
+  std::array<double, Dim> last_tip;
+  last_tip.fill(std::numeric_limits<double>::quiet_NaN());
+  double last_tip_time = -1;
+  double holding_since = -1; // since when the phase's stop rule holds (-1: it does not)
   std::uint64_t snapshots_before = 0;
   std::map<std::string, double> probe_next; // next sample time per probe
   std::size_t phase_index = 0;              // the [[phase]] running now
@@ -557,6 +563,10 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
       k.reals["next_probe." + name] = t;
     k.counts["phase"] = phase_index;
     k.reals["phase_start"] = phase_start;
+    k.reals["last_tip_time"] = last_tip_time;
+    k.reals["holding_since"] = holding_since;
+    for (int a = 0; a < Dim; ++a)
+      k.reals["last_tip." + std::to_string(a)] = last_tip[std::size_t(a)];
     if (drive)
       k.reals["flux_drive"] = drive->applied();
     for_each_field<T, Dim>(kernels::AllFields{}, [&](auto tag) {
@@ -635,6 +645,13 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
         probe_next[p.name] = k.real("next_probe." + p.name);
     phase_index = std::size_t(k.count("phase"));
     phase_start = k.real("phase_start");
+    if (k.reals.count("holding_since"))
+      holding_since = k.real("holding_since");
+    if (k.reals.count("last_tip_time")) {
+      last_tip_time = k.real("last_tip_time");
+      for (int a = 0; a < Dim; ++a)
+        last_tip[std::size_t(a)] = k.real("last_tip." + std::to_string(a));
+    }
     make_drive(k.reals.count("flux_drive") ? k.real("flux_drive") : 0.0);
     last_snapshot = last_monitor = st.time; // the run that wrote it wrote both at this time
   } else {
@@ -656,6 +673,7 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
             << "],particles,biofilm_max_speed [m/s]";
     for (int a = 0; a < Dim; ++a)
       monitor << ",tip_displacement_" << char('x' + a) << " [m]";
+    monitor << ",tip_speed [m/s]";
     if (flux_meter)
       monitor << ",fluid_flux_" << char('x' + flux_axis) << (Dim == 2 ? " [m^2/s]" : " [m^3/s]")
               << ",drive_" << char('x' + flux_axis) << " [m/s^2]";
@@ -663,7 +681,7 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
   }
   monitor.precision(17);
   struct Monitored {
-    double kinetic_energy, max_speed, biofilm_max_speed;
+    double kinetic_energy, max_speed, biofilm_max_speed, tip_speed;
   };
   auto write_monitor = [&]() -> Monitored {
     double ke = 0, vmax = 0, vmax_biofilm = 0;
@@ -688,7 +706,14 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
         for (int a = 0; a < Dim; ++a)
           tip_displacement[a] = double(buf.template span<fld::Position>(a)[i]) - tip->start[a];
     }
-    last_monitor = vv.time();
+    double tip_speed = std::numeric_limits<double>::quiet_NaN(), moved2 = 0;
+    if (vv.time() > last_tip_time) {
+      for (int a = 0; a < Dim; ++a)
+        moved2 += std::pow(tip_displacement[a] - last_tip[a], 2);
+      tip_speed = std::sqrt(moved2) / (vv.time() - last_tip_time);
+    }
+    last_tip = tip_displacement;
+    last_tip_time = last_monitor = vv.time();
     monitor << vv.time() << "," << vv.steps() << "," << last_dt << "," << ke << "," << vmax << ","
             << phase_mass[std::size_t(kernels::Phase::fluid)] << ","
             << phase_mass[std::size_t(kernels::Phase::biofilm)] << ","
@@ -696,13 +721,14 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
             << vmax_biofilm;
     for (int a = 0; a < Dim; ++a)
       monitor << "," << tip_displacement[a];
+    monitor << "," << tip_speed;
     if (flux_meter)
       monitor << "," << flux_meter->flux(buf) << "," << vv.drive()[std::size_t(flux_axis)];
     monitor << "\n";
     monitor.flush();
     if (!monitor)
       throw io::OutputError(monitor_path.string() + ": write failed (is the disk full?)");
-    return {ke, vmax, vmax_biofilm};
+    return {ke, vmax, vmax_biofilm, tip_speed};
   };
   // probes: one CSV each, appended on a restart
   struct ProbeOutput {
@@ -773,6 +799,7 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
   auto start_phase = [&] {
     const auto& ph = c.phases[phase_index];
     phase_start = vv.time();
+    holding_since = -1;
     // the accelerations of the last step hold the drive it ran with (none, or the last phase's)
     make_drive(ph.has_flux() ? vv.drive()[std::size_t(ph.flux_axis)] : 0.0);
     if (!ph.walls.empty()) {
@@ -812,8 +839,17 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
       return false;
     const double q = ph.stop_quantity == "kinetic_energy" ? m.kinetic_energy
                      : ph.stop_quantity == "max_speed"    ? m.max_speed
+                     : ph.stop_quantity == "tip_speed"    ? m.tip_speed
                                                           : m.biofilm_max_speed;
-    return q < ph.stop_below;
+    // stop_hold: the rule must hold at every sample from holding_since on, for that long (a
+    // quantity with noise on it dips below the bound now and then before it stays there)
+    if (!(q < ph.stop_below)) {
+      holding_since = -1;
+      return false;
+    }
+    if (holding_since < 0)
+      holding_since = vv.time();
+    return vv.time() >= holding_since + ph.stop_hold * (1 - 1e-12);
   };
 
   if (opt.resume.empty()) {

@@ -42,9 +42,9 @@ const std::vector<std::string>& probe_keys() {
   return k;
 }
 const std::vector<std::string>& phase_keys() {
-  static const std::vector<std::string> k{"name",         "duration",  "stop_when",
-                                          "min_duration", "walls",     "wall_velocity",
-                                          "flux",         "flux_axis", "flux_relaxation"};
+  static const std::vector<std::string> k{
+      "name",          "duration", "stop_when", "min_duration",    "walls",
+      "wall_velocity", "flux",     "flux_axis", "flux_relaxation", "stop_hold"};
   return k;
 }
 const std::vector<std::string>& geometry_keys() {
@@ -687,13 +687,15 @@ Case parse_case(const std::string& text, const std::string& file,
         double value = 0;
         if (!(in >> quantity >> op >> value) || op != "<" ||
             (quantity != "kinetic_energy" && quantity != "max_speed" &&
-             quantity != "biofilm_max_speed") ||
+             quantity != "biofilm_max_speed" && quantity != "tip_speed") ||
             !(value > 0))
           r.fail(w, at + ".stop_when",
                  "\"" + ph.stop_when +
                      "\" is not a stop rule; write \"kinetic_energy < 1e-6\", "
-                     "\"max_speed < 1e-4\" or \"biofilm_max_speed < 1e-6\" (a positive "
-                     "value, in the monitor's units)");
+                     "\"max_speed < 1e-4\", \"biofilm_max_speed < 1e-6\" or \"tip_speed < "
+                     "1e-6\" (a positive value, in the monitor's units)");
+        if ((quantity == "biofilm_max_speed" || quantity == "tip_speed") && !c.has_solid)
+          r.fail(w, at + ".stop_when", quantity + " is the biofilm's, but the case has none");
         ph.stop_quantity = quantity;
         ph.stop_below = value;
       }
@@ -707,6 +709,15 @@ Case parse_case(const std::string& text, const std::string& file,
         if (ph.duration > 0 && ph.min_duration >= ph.duration)
           r.fail(m, at + ".min_duration",
                  "must be shorter than the phase's duration, or the stop rule is never checked");
+      }
+      if (const auto* hold = entry.get("stop_hold")) {
+        ph.stop_hold = r.number(*hold, at + ".stop_hold");
+        if (ph.stop_when.empty())
+          r.fail(hold, at + ".stop_hold",
+                 "is how long the stop rule must hold, but this phase has "
+                 "no stop_when");
+        if (!(ph.stop_hold >= 0) || !std::isfinite(ph.stop_hold))
+          r.fail(hold, at + ".stop_hold", "must be >= 0 s");
       }
       if (i + 1 < ps->size() && ph.duration == 0 && ph.stop_when.empty())
         r.fail(&entry, at, "needs a duration or a stop_when, or the phases after it never start");
@@ -934,6 +945,7 @@ std::string Case::describe() const {
     const auto& p = phases[i];
     s << "phase[" << i << "] = \"" << p.name << "\", duration " << fmt_double(p.duration) << " s"
       << (p.stop_when.empty() ? "" : ", stop when " + p.stop_when)
+      << (p.stop_hold > 0 ? " for " + fmt_double(p.stop_hold) + " s" : "")
       << (p.min_duration > 0 ? " after " + fmt_double(p.min_duration) + " s" : "");
     if (!p.walls.empty())
       s << ", walls \"" << p.walls << "\" at " << v(p.wall_velocity) << " m/s";

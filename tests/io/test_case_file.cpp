@@ -98,6 +98,7 @@ count = 5
 name = "settle"
 duration = 1.0
 stop_when = "kinetic_energy < 1e-6"
+stop_hold = 0.125
 min_duration = 0.25
 
 [[phase]]
@@ -204,6 +205,8 @@ TEST_CASE("case file: every documented key is read into its value") {
   CHECK(c.phases[0].stop_quantity == "kinetic_energy");
   CHECK(c.phases[0].stop_below == 1e-6);
   CHECK(c.phases[0].min_duration == 0.25);
+  CHECK(c.phases[0].stop_hold == 0.125);
+  CHECK(c.phases[1].stop_hold == 0);
   CHECK(c.phases[1].min_duration == 0);
   CHECK(c.phases[1].walls == "plates");
   CHECK(c.phases[1].wall_velocity == std::array<double, 3>{0.5, 0, 0});

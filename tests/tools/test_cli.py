@@ -101,6 +101,14 @@ def main():
     tip = [float(row[names.index("tip_displacement_y")]) for row in rows[1:]]
     check(len(tip) == 3 and all(np.isfinite(tip)) and max(abs(t) for t in tip) < 6e-7,
           f"example 3.1 monitor: the tip is tracked and stays within 0.1 dx while settling {tip}")
+    # tip_speed: the tip's mean speed since the previous sample (none at the first)
+    col = {n: np.array([float(row[names.index(n)]) for row in rows[1:]])
+           for n in ("time", "tip_displacement_x", "tip_displacement_y", "tip_speed")}
+    moved = np.hypot(np.diff(col["tip_displacement_x"]), np.diff(col["tip_displacement_y"]))
+    expected = moved / np.diff(col["time"])
+    check(np.isnan(col["tip_speed"][0]) and np.allclose(col["tip_speed"][1:], expected,
+                                                        rtol=1e-12, atol=0),
+          f"the monitor's tip_speed is the tip's mean speed between samples {col['tip_speed']}")
     # dt is the rule's step: between two samples k steps cover the interval, k - 1 of them
     # full ones and the last shortened to land on the sample (the shortened one is not shown)
     t, steps, dt = ([float(row[names.index(n)]) for row in rows[1:]] for n in ("time", "step", "dt"))
@@ -357,6 +365,13 @@ stop_when = "max_speed < 1e-9"
     check(r.returncode == 0 and "t = 0.045 s" in r.stdout,
           "min_duration holds the stop rule back: the first sample after 0.03 + 0.012 s ends "
           "the run: " + r.stdout.strip()[:60])
+    open(phased, "w").write(stopper.replace('stop_when = "max_speed < 1.0"',
+                                            'stop_when = "max_speed < 1.0"\nstop_hold = 0.02'))
+    r = run([exe, "run", phased, "--out", os.path.join(a.work, "hold"),
+             "--set", "run.end_time=0.5", "--set", "output.monitor_every=0.005"])
+    check(r.returncode == 0 and "t = 0.055 s" in r.stdout,
+          "stop_hold: the rule holds from the sample at 0.035 s and must hold for 0.02 s, so "
+          "the sample at 0.055 s ends the run: " + r.stdout.strip()[:60])
     r = run([exe, "check", phased, "--set", 'phase.walls="nowhere"'])
     check(r.returncode == 2, "--set cannot reach into [[phase]] entries (exit 2)")
 

@@ -53,6 +53,7 @@ struct RunPhase {
   std::string stop_quantity;
   double stop_below = 0;
   double min_duration = 0; ///< [s]; the stop rule is not checked before the phase is this old
+  double stop_hold = 0;    ///< [s]; the rule must hold at every monitor sample this long
   std::string walls;       ///< "" or the name of a walls geometry whose velocity is set
   std::array<double, 3> wall_velocity{};
   /// A flux drive (docs/case-file.md): while this phase runs, a uniform driving acceleration
