@@ -65,7 +65,7 @@ if [ "$mode" = main ]; then
     -o "$out/fig5_hydrostatic_pressure.png"
   "${plot[@]}" flow "$last" -o "$out/fig6_deformed_block.png"
   "${plot[@]}" monitor "$out/example_3_1_monitor.csv" \
-    --columns tip_displacement_x,tip_displacement_y,biofilm_max_speed -o "$out/tip_displacement.png"
+    --columns tip_displacement_x,tip_displacement_y,tip_speed -o "$out/tip_displacement.png"
   echo "== wrote $out/example_3_1.xdmf (open it in ParaView), the monitor CSV and three PNGs:"
   ls "$out"/*.png
   exit 0

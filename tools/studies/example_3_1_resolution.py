@@ -176,7 +176,7 @@ def main():
         m = monitors[dx]
         t, x, y = m["time"][-1], m["tip_displacement_x"][-1], m["tip_displacement_y"][-1]
         line = f"  dx = {dx * 1e6:g} um: t = {t:g} s, ended {ended[dx]}, tip ({x * 1e6:.2f}, " \
-               f"{y * 1e6:.2f}) um, block's largest speed {m['biofilm_max_speed'][-1]:.2g} m/s"
+               f"{y * 1e6:.2f}) um, tip's mean speed {m['tip_speed'][-1]:.2g} m/s"
         if previous is not None:
             change = np.hypot(x - previous[0], y - previous[1]) / np.hypot(x, y)
             steady = "steady" in ended[dx] and "steady" in previous[2]
@@ -195,7 +195,7 @@ def main():
     png = os.path.join(args.out, "tip_displacement.png")
     plot = ["/usr/bin/python3", os.path.join(ROOT, "tools/plot/biosph_plot.py"), "monitor"]
     plot += [os.path.join(run_dir(args.out, dx), f"{NAME}_monitor.csv") for dx in args.dx]
-    plot += ["--columns", "tip_displacement_x,tip_displacement_y,biofilm_max_speed",
+    plot += ["--columns", "tip_displacement_x,tip_displacement_y,tip_speed",
              "--labels", ",".join(f"dx = {dx * 1e6:g} um" for dx in args.dx), "-o", png]
     if subprocess.run(plot).returncode != 0:
         fail("the tip displacement plot failed")
