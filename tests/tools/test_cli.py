@@ -30,6 +30,13 @@ def run(cmd, **kw):
     return subprocess.run(cmd, capture_output=True, text=True, **kw)
 
 
+def read_monitor(path):
+    """The monitor CSV's rows (header first) and its column names without units."""
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    return rows, [h.split(" [")[0] for h in rows[0]]
+
+
 def main():
     a = arguments()
     exe, cases = a.biosph, sorted(glob.glob(os.path.join(a.root, "tools/cases/*.toml")))
@@ -95,9 +102,7 @@ def main():
     r = run([exe, "run", example, "--out", out31, "--set", "resolution.dx=6e-6",
              "--set", "run.end_time=0.002", "--set", "output.monitor_every=0.001"])
     check(r.returncode == 0, "example 3.1, coarse, runs: " + r.stderr.strip()[-200:])
-    with open(os.path.join(out31, "example_3_1_monitor.csv")) as f:
-        rows = list(csv.reader(f))
-    names = [h.split(" [")[0] for h in rows[0]]
+    rows, names = read_monitor(os.path.join(out31, "example_3_1_monitor.csv"))
     tip = [float(row[names.index("tip_displacement_y")]) for row in rows[1:]]
     check(len(tip) == 3 and all(np.isfinite(tip)) and max(abs(t) for t in tip) < 6e-7,
           f"example 3.1 monitor: the tip is tracked and stays within 0.1 dx while settling {tip}")
@@ -284,9 +289,7 @@ def main():
     r = run([exe, "run", driven, "--out", out_d, "--set", "run.end_time=1.0",
              "--set", "output.every=0.5", "--set", "output.monitor_every=0.01"])
     check(r.returncode == 0, "the flux-driven channel runs: " + r.stderr.strip()[-160:])
-    with open(os.path.join(out_d, "poiseuille_monitor.csv")) as f:
-        rows = list(csv.reader(f))
-    names = [h.split(" [")[0] for h in rows[0]]
+    rows, names = read_monitor(os.path.join(out_d, "poiseuille_monitor.csv"))
     check("fluid_flux_x" in names and "drive_x" in names and "drive_x [m/s^2]" in rows[0],
           "a driven run's monitor carries the flux and the drive, with units")
     late = [row for row in rows[1:] if float(row[0]) >= 0.8]
