@@ -361,20 +361,18 @@ stop_when = "max_speed < 1e-9"
              "--set", "run.end_time=0.5", "--set", "output.monitor_every=0.005"])
     check(r.returncode == 0 and "t = 0.035 s" in r.stdout,
           "a stop rule that holds ends the run at the next monitor sample: " + r.stdout.strip()[:60])
-    open(phased, "w").write(stopper.replace('stop_when = "max_speed < 1.0"',
-                                            'stop_when = "max_speed < 1.0"\nmin_duration = 0.012'))
-    r = run([exe, "run", phased, "--out", os.path.join(a.work, "held"),
-             "--set", "run.end_time=0.5", "--set", "output.monitor_every=0.005"])
-    check(r.returncode == 0 and "t = 0.045 s" in r.stdout,
-          "min_duration holds the stop rule back: the first sample after 0.03 + 0.012 s ends "
-          "the run: " + r.stdout.strip()[:60])
-    open(phased, "w").write(stopper.replace('stop_when = "max_speed < 1.0"',
-                                            'stop_when = "max_speed < 1.0"\nstop_hold = 0.02'))
-    r = run([exe, "run", phased, "--out", os.path.join(a.work, "hold"),
-             "--set", "run.end_time=0.5", "--set", "output.monitor_every=0.005"])
-    check(r.returncode == 0 and "t = 0.055 s" in r.stdout,
-          "stop_hold: the rule holds from the sample at 0.035 s and must hold for 0.02 s, so "
-          "the sample at 0.055 s ends the run: " + r.stdout.strip()[:60])
+    for key, end, why in (
+            ("min_duration = 0.012", "0.045",
+             "min_duration holds the stop rule back: the first sample after 0.03 + 0.012 s"),
+            ("stop_hold = 0.02", "0.055",
+             "stop_hold: the rule holds from the sample at 0.035 s and must hold 0.02 s, so the "
+             "sample at 0.055 s")):
+        open(phased, "w").write(stopper.replace('stop_when = "max_speed < 1.0"',
+                                                'stop_when = "max_speed < 1.0"\n' + key))
+        r = run([exe, "run", phased, "--out", os.path.join(a.work, key.split()[0]),
+                 "--set", "run.end_time=0.5", "--set", "output.monitor_every=0.005"])
+        check(r.returncode == 0 and f"t = {end} s" in r.stdout,
+              why + " ends the run: " + r.stdout.strip()[:60])
     r = run([exe, "check", phased, "--set", 'phase.walls="nowhere"'])
     check(r.returncode == 2, "--set cannot reach into [[phase]] entries (exit 2)")
 
