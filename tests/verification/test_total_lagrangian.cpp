@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <map>
+#include <set>
 
 using namespace biosph;
 using namespace biosph::kernels;
@@ -167,4 +169,185 @@ TEST_CASE("total-Lagrangian hourglass penalty: zero for an affine motion, restor
       CHECK(ax < -0.1 * scale); // back towards where F puts it
       CHECK(std::abs(ay) < 0.5 * std::abs(ax));
     }
+}
+
+namespace {
+// The solid ids each solid particle's list row names, by the row's own id (the oracle below
+// builds the same from X by brute force).
+std::map<std::uint64_t, std::set<std::uint64_t>> listed_pairs(AffineBlock& b,
+                                                              const CellList<double, 2>& cells) {
+  const auto view = physics::make_view<physics::ReferenceMomentumView<double, 2>>(b.buf);
+  cells.check(view.generation());
+  physics::ReferenceNeighbours<double, 2>::Particles p;
+  p.size = b.buf.size();
+  p.generation = view.generation();
+  p.id = view.get<field::Id>();
+  p.phase = view.get<field::PhaseTag>();
+  p.reference = view.get_all<field::ReferencePosition>();
+  const auto list = b.setting.neighbours->bind(b.kernel, b.setting.period, p);
+  std::map<std::uint64_t, std::set<std::uint64_t>> pairs;
+  for (auto row = list.rows_begin; row != list.rows_end; ++row) {
+    auto& mine = pairs[p.id[row->index]];
+    for (auto e = row->begin; e < row->end; ++e)
+      mine.insert(p.id[list.neighbour[e]]);
+  }
+  return pairs;
+}
+
+std::map<std::uint64_t, std::array<double, 2>>
+accelerations_by_id(AffineBlock& b, const CellList<double, 2>& cells) {
+  const physics::CellBlock all{0, cells.cell_count()};
+  physics::reference_deformation(
+      cells, b.setting, physics::make_view<physics::ReferenceDeformationView<double, 2>>(b.buf),
+      all);
+  for (std::size_t i = 0; i < b.buf.size(); ++i)
+    for (int c = 0; c < 4; ++c) {
+      b.buf.span<field::StressTerm>(c)[i] = 1e3 * (c + 1) * b.buf.span<field::Position>(c % 2)[i];
+      b.buf.span<field::Acceleration>(c % 2)[i] = 0;
+    }
+  physics::reference_momentum(
+      cells, b.setting, physics::make_view<physics::ReferenceMomentumView<double, 2>>(b.buf), all);
+  std::map<std::uint64_t, std::array<double, 2>> a;
+  for (std::size_t i = 0; i < b.buf.size(); ++i)
+    a[b.buf.span<field::Id>()[i]] = {b.buf.span<field::Acceleration>(0)[i],
+                                     b.buf.span<field::Acceleration>(1)[i]};
+  return a;
+}
+} // namespace
+
+// The list holds exactly the solid pairs inside the support by X (nearest periodic image),
+// walls left out, and follows the particles through a re-sort without being made again; the
+// sums, taken in list order, are then bit-identical particle by particle.
+TEST_CASE("total-Lagrangian neighbours: every solid pair inside the reference support, across "
+          "the periodic seam, kept through a re-sort with bit-identical sums") {
+  AffineBlock b;
+  for (std::size_t i = 0; i < b.buf.size(); i += 7) // a few walls: neither rows nor neighbours
+    b.buf.span<field::PhaseTag>()[i] = std::uint8_t(Phase::wall);
+  CellList<double, 2> cells(b.grid);
+  cells.rebuild(b.buf);
+
+  std::map<std::uint64_t, std::set<std::uint64_t>> oracle;
+  const double support = b.kernel.support();
+  std::size_t across_seam = 0;
+  for (std::size_t i = 0; i < b.buf.size(); ++i) {
+    if (b.buf.span<field::PhaseTag>()[i] != std::uint8_t(Phase::biofilm))
+      continue;
+    auto& mine = oracle[b.buf.span<field::Id>()[i]];
+    for (std::size_t j = 0; j < b.buf.size(); ++j) {
+      if (j == i || b.buf.span<field::PhaseTag>()[j] != std::uint8_t(Phase::biofilm))
+        continue;
+      double X =
+          b.buf.span<field::ReferencePosition>(0)[i] - b.buf.span<field::ReferencePosition>(0)[j];
+      const double raw = X;
+      X -= AffineBlock::period * std::nearbyint(X / AffineBlock::period);
+      const double Y =
+          b.buf.span<field::ReferencePosition>(1)[i] - b.buf.span<field::ReferencePosition>(1)[j];
+      if (X * X + Y * Y < support * support) {
+        mine.insert(b.buf.span<field::Id>()[j]);
+        across_seam += raw != X;
+      }
+    }
+  }
+  const auto listed = listed_pairs(b, cells);
+  std::size_t pairs = 0;
+  for (const auto& [id, set] : oracle)
+    pairs += set.size();
+  MESSAGE(oracle.size() << " solid particles, " << pairs << " reference pairs, " << across_seam
+                        << " of them across the periodic seam");
+  CHECK(across_seam > 0);
+  CHECK(listed == oracle);
+  CHECK(b.setting.neighbours->pair_count() == pairs);
+  const auto before = accelerations_by_id(b, cells);
+
+  // Reverse the buffer; the (stable) sort then reverses each cell's order.
+  std::vector<std::uint32_t> reverse(b.buf.size());
+  for (std::size_t k = 0; k < reverse.size(); ++k)
+    reverse[k] = std::uint32_t(reverse.size() - 1 - k);
+  const std::vector<std::uint64_t> ids_before(b.buf.span<field::Id>().begin(),
+                                              b.buf.span<field::Id>().end());
+  b.buf.apply(Permutation(std::move(reverse)));
+  cells.rebuild(b.buf);
+  std::size_t moved = 0;
+  for (std::size_t i = 0; i < b.buf.size(); ++i)
+    moved += b.buf.span<field::Id>()[i] != ids_before[i];
+  MESSAGE("the re-sort moved " << moved << " particles");
+  CHECK(moved > b.buf.size() / 2);
+  CHECK(listed_pairs(b, cells) == oracle);
+  CHECK(accelerations_by_id(b, cells) == before);
+  CHECK(b.setting.neighbours->builds() == 1);
+
+  // A particle that turns detached (erosion) keeps its place in the list, which is not made
+  // again: its phase weighs it out of its neighbours' sums, and it has none of its own.
+  const std::uint64_t eroded = b.buf.span<field::Id>()[3];
+  REQUIRE(b.buf.span<field::PhaseTag>()[3] == std::uint8_t(Phase::biofilm));
+  b.buf.span<field::PhaseTag>()[3] = std::uint8_t(Phase::detached);
+  cells.rebuild(b.buf);
+  CHECK(listed_pairs(b, cells) == oracle);
+  CHECK(b.setting.neighbours->builds() == 1);
+  const auto without = accelerations_by_id(b, cells);
+  CHECK(without.at(eroded) == std::array<double, 2>{0, 0});
+  std::size_t changed = 0;
+  for (const auto& id : oracle.at(eroded))
+    changed += without.at(id) != before.at(id);
+  CHECK(changed == oracle.at(eroded).size());
+  // A particle made solid (growth) is not listed: at the next re-order the list is made again.
+  std::size_t wall = 0;
+  while (b.buf.span<field::PhaseTag>()[wall] != std::uint8_t(Phase::wall))
+    ++wall;
+  const std::uint64_t grown = b.buf.span<field::Id>()[wall];
+  b.buf.span<field::PhaseTag>()[wall] = std::uint8_t(Phase::biofilm);
+  std::vector<std::uint32_t> again(b.buf.size());
+  for (std::size_t k = 0; k < again.size(); ++k)
+    again[k] = std::uint32_t(again.size() - 1 - k);
+  b.buf.apply(Permutation(std::move(again)));
+  cells.rebuild(b.buf);
+  CHECK(listed_pairs(b, cells).count(grown) == 1);
+  CHECK(b.setting.neighbours->builds() == 2);
+}
+
+// Stretched to 1.8 times its length, pairs of the block such as X_ab = (2 dx, 0) lie beyond the
+// cell list's cutoff (3.6 dx against the support's 3 dx). They keep acting: C0, a sum over the
+// pairs, comes out as it was unstretched (the cell list's pairs would give another one) and F
+// stays exact.
+TEST_CASE("total-Lagrangian neighbours: a pair stretched past the cutoff keeps acting") {
+  AffineBlock b;
+  CellList<double, 2> cells(b.grid);
+  cells.rebuild(b.buf);
+  auto deform = [&] {
+    const physics::CellBlock all{0, cells.cell_count()};
+    physics::reference_deformation(
+        cells, b.setting, physics::make_view<physics::ReferenceDeformationView<double, 2>>(b.buf),
+        all);
+    std::map<std::uint64_t, std::array<double, 8>> by_id; // C0, then F
+    for (std::size_t i = 0; i < b.buf.size(); ++i)
+      for (int c = 0; c < 4; ++c) {
+        by_id[b.buf.span<field::Id>()[i]][c] = b.buf.span<field::GradientCorrection>(c)[i];
+        by_id[b.buf.span<field::Id>()[i]][4 + c] = b.buf.span<field::DeformationGradient>(c)[i];
+      }
+    return by_id;
+  };
+  const auto unstretched = deform();
+  const double stretch = 1.8;
+  for (std::size_t i = 0; i < b.buf.size(); ++i) { // x = 1.8 X + 0.01 (wrapped), y = Y
+    double X = b.buf.span<field::ReferencePosition>(0)[i];
+    X += X < 0.2 ? AffineBlock::period : 0; // the block's own frame, across the seam
+    const double x = stretch * X + 0.01;
+    b.buf.span<field::Position>(0)[i] =
+        x - AffineBlock::period * std::floor(x / AffineBlock::period);
+    b.buf.span<field::Position>(1)[i] = b.buf.span<field::ReferencePosition>(1)[i];
+  }
+  cells.rebuild(b.buf);
+  const auto stretched = deform();
+  double worst_c0 = 0, worst_f = 0;
+  for (const auto& [id, s] : stretched) {
+    const auto& u = unstretched.at(id);
+    for (int c = 0; c < 4; ++c) {
+      worst_c0 = std::max(worst_c0, std::abs(s[c] - u[c]));
+      const double F = c == 0 ? stretch : c == 3 ? 1.0 : 0.0;
+      worst_f = std::max(worst_f, std::abs(s[4 + c] - F));
+    }
+  }
+  MESSAGE("stretched 1.8x: C0 moved by at most " << worst_c0 << ", F off by at most " << worst_f);
+  CHECK(worst_c0 < 1e-12);
+  CHECK(worst_f < 1e-12);
 }

@@ -13,10 +13,10 @@
 //               drho_a/dt = -rho_a tr L_a                                   (so rho = rho_s0 / J)
 //   momentum    dv_a/dt = sum_b m_b (A_a + A_b) . grad0 W_ab + viscosity + hourglass + g,
 //               A = P C0^T / rho_s0^2, P = J sigma F^-T the first Piola-Kirchhoff stress
-// The neighbours are those of the reference configuration, so particles cannot pair up under
-// tension (no artificial stress). A pair stretched beyond the cell list's cutoff drops out: the
-// solid tears there. Zero-energy modes of the corrected sums are held by Ganzenmueller's (2015)
-// penalty force with alpha = solid.hourglass:
+// The neighbours are those of the reference configuration, found once (ReferenceNeighbours), so
+// particles cannot pair up under tension (no artificial stress) and a stretched pair never drops
+// out: the solid does not tear. Zero-energy modes of the corrected sums are held by Ganzenmueller's
+// (2015) penalty force with alpha = solid.hourglass:
 //   dv_a/dt += alpha E / (2 rho_s0^2) sum_b m_b W0_ab / |X_ab|^2 (eps_ab . x_ab) x_ab / |x_ab|^2,
 //   eps_ab = (F_a + F_b) X_ab - 2 x_ab,  x_ab = x_a - x_b.
 // Monaghan's viscosity (Eq. 32) acts along the current x_ab with the reference kernel's F0.
@@ -32,6 +32,9 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <memory>
+#include <mutex>
+#include <vector>
 
 namespace biosph::physics {
 
@@ -60,41 +63,93 @@ std::array<V, Dim> reference_separation(const std::array<V, Dim>& xa, const std:
 
 } // namespace tl_detail
 
-/// What the total-Lagrangian pair passes share: the reference kernel, V0 = m / rho_s0, the
-/// solid-neighbour mask and the periodic image of X_ab.
+/// The total-Lagrangian solid's neighbours: every pair of solid particles whose reference
+/// separation |X_ab| (nearest periodic image) lies inside the kernel's support, found from X
+/// once and kept for good, with X_ab, W0_ab and F0_ab of each pair. A pair therefore acts however
+/// far the solid stretches; in the cell list it would drop out beyond the cutoff and the solid
+/// would tear there (docs/solid.md, "The reference neighbours"). Rows are kept by particle id;
+/// bind() maps them to the buffer's current order after each re-sort (the generation), and builds
+/// the list anew when the buffer's solid particles are no longer those listed (particles made or
+/// removed). A particle that stops being a solid (erosion) drops out through its phase tag. One
+/// list serves the three passes of a solid: the stages share it (ReferenceSetting::neighbours).
+template <kernels::Real T, int Dim>
+class ReferenceNeighbours {
+ public:
+  /// What a pass reads: the rows of the solid particles in the current order (ascending index),
+  /// each summing over entries [begin, end); per entry b's current index, X_ab, W0 and F0.
+  struct Row {
+    std::uint32_t index, begin, end;
+  };
+  struct Bound {
+    const Row* rows_begin = nullptr;
+    const Row* rows_end = nullptr;
+    const std::uint32_t* neighbour = nullptr;
+    std::array<const T*, Dim> X{};
+    const T* w0 = nullptr;
+    const T* f0 = nullptr;
+  };
+  /// The buffer a pass runs on: its order (generation), ids, phases and reference positions.
+  struct Particles {
+    std::size_t size = 0;
+    std::uint64_t generation = 0;
+    const std::uint64_t* id = nullptr;
+    const std::uint8_t* phase = nullptr;
+    std::array<const T*, Dim> reference{};
+  };
+
+  /// The list in the particles' current order. Thread-safe: the first pass after a re-sort
+  /// translates it, concurrent blocks wait for that and then read.
+  Bound bind(const kernels::SmoothingKernel<T, Dim>& kernel, const std::array<T, Dim>& period,
+             const Particles& p);
+  std::size_t pair_count() const { return neighbour_id_.size(); }
+  std::uint64_t builds() const { return builds_; } ///< how often the list was made from X
+
+ private:
+  void build(const kernels::SmoothingKernel<T, Dim>& kernel, const std::array<T, Dim>& period,
+             const Particles& p);
+  bool translate(const Particles& p); // false: the solid particles are not those listed
+
+  std::mutex mutex_;
+  // what the translation was made for
+  std::uint64_t bound_generation_ = 0;
+  const std::uint64_t* bound_ids_ = nullptr;
+  std::size_t bound_size_ = 0;
+  bool bound_ = false;
+  std::uint64_t builds_ = 0;
+  // by row (ascending id) and entry
+  std::vector<std::uint64_t> row_id_, neighbour_id_;
+  std::vector<std::uint32_t> row_offset_;
+  std::array<std::vector<T>, Dim> X_;
+  std::vector<T> w0_, f0_;
+  // the current order's
+  std::vector<Row> rows_;
+  std::vector<std::uint32_t> neighbour_;
+  std::vector<std::uint32_t> index_of_id_;
+};
+
+/// One pair of the reference list in a pass: the current separation x_ab = x_a - x_b (nearest
+/// periodic image) and its square, and the pair's reference X_ab, W0 and F0.
+template <class V, int Dim>
+struct ReferencePair {
+  std::array<V, Dim> r;
+  V r2;
+  std::array<V, Dim> X;
+  V w0, f0;
+};
+
+/// What the total-Lagrangian pair evaluators share: V0_b = m_b / rho_s0 of solid neighbours.
 template <kernels::Real T, int Dim>
 struct ReferencePairs {
-  kernels::SmoothingKernel<T, Dim> kernel{T(1)}; ///< evaluated at |X_ab| (set by the pass)
-  std::array<T, Dim> period{};                   ///< domain length along periodic axes, else 0
-  T cutoff2 = 0;  ///< the cell list's cutoff^2: beyond it a pair is lost
   T inv_rho0 = 0; ///< 1 / rho_s0
   const T* mass = nullptr;
   const std::uint8_t* phase = nullptr;
-  std::array<const T*, Dim> reference{};
 
   bool wants(std::size_t a) const { return phase[a] == std::uint8_t(kernels::Phase::biofilm); }
 
-  /// Reference separation, W0, F0 and the weight of a pair: V0_b where b is a solid particle
-  /// inside the current cutoff, else 0.
+  /// V0_b where b is (still) a solid particle, else 0.
   template <class V>
-  struct Reference {
-    std::array<V, Dim> X;
-    V w0, f0, v0;
-  };
-  template <class V>
-  Reference<V> reference_pair(const kernels::Pair<V, Dim>& p, const std::array<V, Dim>& xa,
-                              const std::array<V, Dim>& xb, const V& mb, const V& solid_b) const {
-    Reference<V> ref;
-    ref.X = tl_detail::reference_separation<V, Dim, T>(xa, xb, period);
-    V r0sq = ref.X[0] * ref.X[0];
-    for (int d = 1; d < Dim; ++d)
-      r0sq = r0sq + ref.X[d] * ref.X[d];
-    const auto k = kernel(r0sq);
-    ref.w0 = k.w;
-    ref.f0 = k.f;
-    const V inside = kernels::select(p.r2 < V(cutoff2), V(T(1)), V(T(0)));
-    ref.v0 = solid_b * inside * mb * V(inv_rho0);
-    return ref;
+  V volume(const V& mb, const V& solid_b) const {
+    return solid_b * mb * V(inv_rho0);
   }
 };
 
@@ -104,8 +159,6 @@ template <kernels::Real T, int Dim, bool Rates>
 struct ReferenceKinematics : ReferencePairs<T, Dim> {
   // (x_b - x_a) (x) grad0 W, then (X_b - X_a) (x) grad0 W or (v_b - v_a) (x) grad0 W
   static constexpr int terms = 2 * Dim * Dim;
-  static constexpr kernels::KernelTerms kernel_terms = kernels::KernelTerms::value;
-  static constexpr bool skip_empty_batches = true;
   std::array<const T*, Dim> velocity{};
   const T* density = nullptr;
   std::array<T*, Dim * Dim> first{};  ///< F (full step) or L (half step)
@@ -115,32 +168,28 @@ struct ReferenceKinematics : ReferencePairs<T, Dim> {
   template <class V>
   struct Side {
     V m, solid;
-    std::array<V, Dim> X, v;
+    std::array<V, Dim> v;
   };
   template <class Ld>
   Side<typename Ld::value_type> load(std::size_t k, const Ld& ld) const {
     Side<typename Ld::value_type> s;
     s.m = ld(this->mass, k);
     s.solid = phase_weight(ld(this->phase, k), kernels::Phase::biofilm);
-    for (int d = 0; d < Dim; ++d) {
-      s.X[d] = ld(this->reference[d], k);
-      if constexpr (Rates)
+    if constexpr (Rates)
+      for (int d = 0; d < Dim; ++d)
         s.v[d] = ld(velocity[d], k);
-    }
     return s;
   }
   template <class V>
-  std::array<V, terms> operator()(const kernels::Pair<V, Dim>& p, const Side<V>& a,
+  std::array<V, terms> operator()(const ReferencePair<V, Dim>& p, const Side<V>& a,
                                   const Side<V>& b) const {
-    const auto ref = this->reference_pair(p, a.X, b.X, b.m, b.solid);
-    const V vf = ref.v0 * ref.f0;
+    const V vf = this->volume(b.m, b.solid) * p.f0;
     std::array<V, terms> c;
     for (int i = 0; i < Dim; ++i)
       for (int j = 0; j < Dim; ++j) {
-        const V grad_j = vf * ref.X[j];
+        const V grad_j = vf * p.X[j];
         c[i * Dim + j] = V(T(0)) - p.r[i] * grad_j; // x_b - x_a = -r_ab
-        c[Dim * Dim + i * Dim + j] =
-            Rates ? (b.v[i] - a.v[i]) * grad_j : V(T(0)) - ref.X[i] * grad_j;
+        c[Dim * Dim + i * Dim + j] = Rates ? (b.v[i] - a.v[i]) * grad_j : V(T(0)) - p.X[i] * grad_j;
       }
     return c;
   }
@@ -224,8 +273,6 @@ struct ReferenceStressTerm {
 template <kernels::Real T, int Dim>
 struct ReferenceMomentum : ReferencePairs<T, Dim> {
   static constexpr int terms = Dim;
-  static constexpr kernels::KernelTerms kernel_terms = kernels::KernelTerms::value;
-  static constexpr bool skip_empty_batches = true;
   std::array<const T*, Dim> velocity{};
   std::array<const T*, Dim * Dim> stress_term{};
   std::array<const T*, Dim * Dim> deformation{};
@@ -239,7 +286,7 @@ struct ReferenceMomentum : ReferencePairs<T, Dim> {
   template <class V>
   struct Side {
     V m, solid;
-    std::array<V, Dim> X, v;
+    std::array<V, Dim> v;
     std::array<V, Dim * Dim> A, F;
   };
   template <class Ld>
@@ -247,10 +294,8 @@ struct ReferenceMomentum : ReferencePairs<T, Dim> {
     Side<typename Ld::value_type> s;
     s.m = ld(this->mass, k);
     s.solid = phase_weight(ld(this->phase, k), kernels::Phase::biofilm);
-    for (int d = 0; d < Dim; ++d) {
-      s.X[d] = ld(this->reference[d], k);
+    for (int d = 0; d < Dim; ++d)
       s.v[d] = ld(velocity[d], k);
-    }
     for (int c = 0; c < Dim * Dim; ++c) {
       s.A[c] = ld(stress_term[c], k);
       s.F[c] = ld(deformation[c], k);
@@ -258,11 +303,10 @@ struct ReferenceMomentum : ReferencePairs<T, Dim> {
     return s;
   }
   template <class V>
-  std::array<V, terms> operator()(const kernels::Pair<V, Dim>& p, const Side<V>& a,
+  std::array<V, terms> operator()(const ReferencePair<V, Dim>& p, const Side<V>& a,
                                   const Side<V>& b) const {
     const V zero(T(0));
-    const auto ref = this->reference_pair(p, a.X, b.X, b.m, b.solid);
-    const V mb = ref.v0 * V(rho0); // m_b where the pair counts, else 0
+    const V mb = this->volume(b.m, b.solid) * V(rho0); // m_b of a solid neighbour, else 0
     // Eq. 32 on the current pair, approaching pairs only
     V v_dot_r = zero;
     for (int d = 0; d < Dim; ++d)
@@ -274,18 +318,18 @@ struct ReferenceMomentum : ReferencePairs<T, Dim> {
     for (int i = 0; i < Dim; ++i) {
       V e = V(T(-2)) * p.r[i];
       for (int j = 0; j < Dim; ++j)
-        e = e + (a.F[i * Dim + j] + b.F[i * Dim + j]) * ref.X[j];
+        e = e + (a.F[i * Dim + j] + b.F[i * Dim + j]) * p.X[j];
       eps_dot_r = eps_dot_r + e * p.r[i];
-      r0sq = r0sq + ref.X[i] * ref.X[i];
+      r0sq = r0sq + p.X[i] * p.X[i];
     }
-    const V penalty = V(hourglass) * mb * ref.w0 * eps_dot_r /
+    const V penalty = V(hourglass) * mb * p.w0 * eps_dot_r /
                       (kernels::max(r0sq, V(tiny)) * kernels::max(p.r2, V(tiny)));
     std::array<V, terms> c;
     for (int i = 0; i < Dim; ++i) {
       V t = zero;
       for (int j = 0; j < Dim; ++j)
-        t = t + (a.A[i * Dim + j] + b.A[i * Dim + j]) * ref.X[j];
-      c[i] = mb * ref.f0 * (t - pi * p.r[i]) + penalty * p.r[i];
+        t = t + (a.A[i * Dim + j] + b.A[i * Dim + j]) * p.X[j];
+      c[i] = mb * p.f0 * (t - pi * p.r[i]) + penalty * p.r[i];
     }
     return c;
   }
@@ -297,29 +341,36 @@ struct ReferenceMomentum : ReferencePairs<T, Dim> {
 
 // --- Compiled passes and their stages ------------------------------------------------------------
 
+// Every pass reads the ids, phases and reference positions its list is bound with.
 template <kernels::Real T, int Dim>
 using ReferenceRatesView =
     kernels::View<T, Dim, In<fld::Position>, In<fld::Velocity>, In<fld::Mass>, In<fld::Density>,
-                  In<fld::ReferencePosition>, In<fld::PhaseTag>, Out<fld::VelocityGradient>,
-                  Out<fld::DensityRate>>;
+                  In<fld::ReferencePosition>, In<fld::PhaseTag>, In<fld::Id>,
+                  Out<fld::VelocityGradient>, Out<fld::DensityRate>>;
 template <kernels::Real T, int Dim>
 using ReferenceDeformationView =
     kernels::View<T, Dim, In<fld::Position>, In<fld::Mass>, In<fld::ReferencePosition>,
-                  In<fld::PhaseTag>, Out<fld::DeformationGradient>, Out<fld::GradientCorrection>>;
+                  In<fld::PhaseTag>, In<fld::Id>, Out<fld::DeformationGradient>,
+                  Out<fld::GradientCorrection>>;
 template <kernels::Real T, int Dim>
 using ReferenceMomentumView =
     kernels::View<T, Dim, In<fld::Position>, In<fld::Velocity>, In<fld::Mass>,
                   In<fld::ReferencePosition>, In<fld::StressTerm>, In<fld::DeformationGradient>,
-                  In<fld::PhaseTag>, Out<fld::Acceleration>>;
+                  In<fld::PhaseTag>, In<fld::Id>, Out<fld::Acceleration>>;
 
-/// The reference configuration's shared settings: kernel, solid, periodic lengths.
+/// The reference configuration's shared settings: kernel, solid, periodic lengths, and the
+/// neighbour list, which copies of a setting share (the stages of one solid).
 template <kernels::Real T, int Dim>
 struct ReferenceSetting {
   kernels::SmoothingKernel<T, Dim> kernel;
   SolidParams solid;
   std::array<T, Dim> period{}; ///< domain length along periodic axes, else 0
-  kernels::Backend backend = kernels::Backend::simd;
+  std::shared_ptr<ReferenceNeighbours<T, Dim>> neighbours =
+      std::make_shared<ReferenceNeighbours<T, Dim>>();
 };
+
+// The passes run over the solid particles of the cells of `block` (the cell list gives only
+// the block's particle range and the particles' order) and their reference neighbours.
 
 /// L and drho/dt of the solid particles of `block` (half step).
 template <kernels::Real T, int Dim>
