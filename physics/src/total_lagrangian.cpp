@@ -50,7 +50,7 @@ bool ReferenceNeighbours<T, Dim>::translate(const Particles& p) {
   // Where each listed id sits now. A solid particle that is not listed, or a listed one that
   // is gone from the buffer, means the list no longer fits. Listed particles that became
   // detached (erosion) keep their slot: the pairs that name them weigh them out by phase.
-  std::fill(index_of_id_.begin(), index_of_id_.end(), none);
+  std::fill(row_index_.begin(), row_index_.end(), none);
   for (std::size_t i = 0; i < p.size; ++i) {
     const bool solid = p.phase[i] == std::uint8_t(kernels::Phase::biofilm);
     if (!solid && p.phase[i] != std::uint8_t(kernels::Phase::detached))
@@ -61,24 +61,22 @@ bool ReferenceNeighbours<T, Dim>::translate(const Particles& p) {
         return false;
       continue;
     }
-    std::uint32_t& slot = index_of_id_[std::size_t(row - row_id_.begin())];
+    std::uint32_t& slot = row_index_[std::size_t(row - row_id_.begin())];
     if (slot != none)
       throw std::invalid_argument("ReferenceNeighbours: particle id " + std::to_string(p.id[i]) +
                                   " appears twice");
     slot = std::uint32_t(i);
   }
-  if (std::find(index_of_id_.begin(), index_of_id_.end(), none) != index_of_id_.end())
+  if (std::find(row_index_.begin(), row_index_.end(), none) != row_index_.end())
     return false;
   rows_.clear();
   for (std::size_t r = 0; r < row_id_.size(); ++r)
-    rows_.push_back({index_of_id_[r], row_offset_[r], row_offset_[r + 1]});
+    rows_.push_back({row_index_[r], row_offset_[r], row_offset_[r + 1]});
   std::sort(rows_.begin(), rows_.end(),
             [](const Row& a, const Row& b) { return a.index < b.index; });
-  neighbour_.resize(neighbour_id_.size());
-  for (std::size_t e = 0; e < neighbour_id_.size(); ++e) {
-    const auto row = std::lower_bound(row_id_.begin(), row_id_.end(), neighbour_id_[e]);
-    neighbour_[e] = index_of_id_[std::size_t(row - row_id_.begin())];
-  }
+  neighbour_.resize(neighbour_row_.size());
+  for (std::size_t e = 0; e < neighbour_row_.size(); ++e)
+    neighbour_[e] = row_index_[neighbour_row_[e]];
   return true;
 }
 
@@ -135,7 +133,7 @@ void ReferenceNeighbours<T, Dim>::build(const kernels::SmoothingKernel<T, Dim>& 
     bins[cell_of(solids[k].index)].push_back(std::uint32_t(k));
 
   row_id_.clear();
-  neighbour_id_.clear();
+  neighbour_row_.clear();
   row_offset_.assign(1, 0);
   for (auto& x : X_)
     x.clear();
@@ -189,17 +187,17 @@ void ReferenceNeighbours<T, Dim>::build(const kernels::SmoothingKernel<T, Dim>& 
       if (!(r2 < support2))
         continue;
       const auto w = kernel(r2);
-      neighbour_id_.push_back(solids[j].id);
+      neighbour_row_.push_back(j); // row j is solids[j]
       for (int d = 0; d < Dim; ++d)
         X_[d].push_back(X[d]);
       w0_.push_back(w.w);
       f0_.push_back(w.f);
     }
-    if (neighbour_id_.size() >= std::numeric_limits<std::uint32_t>::max())
+    if (neighbour_row_.size() >= std::numeric_limits<std::uint32_t>::max())
       throw std::length_error("ReferenceNeighbours: more pairs than 32-bit offsets hold");
-    row_offset_.push_back(std::uint32_t(neighbour_id_.size()));
+    row_offset_.push_back(std::uint32_t(neighbour_row_.size()));
   }
-  index_of_id_.assign(row_id_.size(), 0);
+  row_index_.assign(row_id_.size(), 0);
   ++builds_;
 }
 

@@ -101,7 +101,7 @@ class ReferenceNeighbours {
   /// translates it, concurrent blocks wait for that and then read.
   Bound bind(const kernels::SmoothingKernel<T, Dim>& kernel, const std::array<T, Dim>& period,
              const Particles& p);
-  std::size_t pair_count() const { return neighbour_id_.size(); }
+  std::size_t pair_count() const { return neighbour_row_.size(); }
   std::uint64_t builds() const { return builds_; } ///< how often the list was made from X
 
  private:
@@ -117,14 +117,14 @@ class ReferenceNeighbours {
   bool bound_ = false;
   std::uint64_t builds_ = 0;
   // by row (ascending id) and entry
-  std::vector<std::uint64_t> row_id_, neighbour_id_;
-  std::vector<std::uint32_t> row_offset_;
+  std::vector<std::uint64_t> row_id_;
+  std::vector<std::uint32_t> row_offset_, neighbour_row_;
   std::array<std::vector<T>, Dim> X_;
   std::vector<T> w0_, f0_;
   // the current order's
   std::vector<Row> rows_;
   std::vector<std::uint32_t> neighbour_;
-  std::vector<std::uint32_t> index_of_id_;
+  std::vector<std::uint32_t> row_index_; // current index of each row's particle
 };
 
 /// One pair of the reference list in a pass: the current separation x_ab = x_a - x_b (nearest
