@@ -68,9 +68,11 @@ std::array<V, Dim> reference_separation(const std::array<V, Dim>& xa, const std:
 /// once and kept for good, with X_ab, W0_ab and F0_ab of each pair. A pair therefore acts however
 /// far the solid stretches; in the cell list it would drop out beyond the cutoff and the solid
 /// would tear there (docs/solid.md, "The reference neighbours"). Rows are kept by particle id;
-/// bind() maps them to the buffer's current order after each re-sort (the generation), and builds
-/// the list anew when the buffer's solid particles are no longer those listed (particles made or
-/// removed). A particle that stops being a solid (erosion) drops out through its phase tag. One
+/// bind() maps them to the buffer's current order whenever that order or the buffer's size has
+/// changed (the generation), and builds the list anew when the buffer's solid particles are then
+/// no longer those listed (particles made or removed; a phase changed in place is seen at the
+/// next re-order). A particle that stops being a solid (erosion) drops out through its phase
+/// tag at once: the evaluators weigh every pair by it. One
 /// list serves the three passes of a solid: the stages share it (ReferenceSetting::neighbours).
 template <kernels::Real T, int Dim>
 class ReferenceNeighbours {
