@@ -17,6 +17,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import time
 import xml.etree.ElementTree as ET
 
@@ -159,6 +160,22 @@ def main():
     r = run(overlay + monitors + ["--labels", "one", "-o", png])
     check(r.returncode != 0 and "1 labels for 2 monitor files" in r.stderr,
           "a label count that does not match the files is refused")
+    # Fig. 6 of a periodic channel: the fluid's map spans the period, end to end, with no hole
+    # at either end (the periodic images fill them); the biofilm block's own cells are masked
+    last = sorted(glob.glob(os.path.join(a.work, "split_true", "snapshots/*.h5")))[-1]
+    r = run([overlay[0], overlay[1], "flow", last, "-o", png])
+    check(r.returncode == 0 and os.path.getsize(png) > 10000, "the flow (Fig. 6) PNG written")
+    sys.path.insert(0, os.path.join(a.root, "tools/plot"))
+    import biosph_plot
+    with h5py.File(last, "r") as f:
+        fields = {k: f["snapshot"][k][()] for k in ("position", "velocity", "phase")}
+    gx, gy, u, _ = biosph_plot.fluid_velocity_grid(last, fields)
+    inner = (gy > gy[0] + 12e-6) & (gy < gy[-1] - 12e-6)  # two spacings off the walls
+    check(gx[0] == 0 and gx[-1] == 6e-4, f"the map spans the period: [{gx[0]}, {gx[-1]}] m")
+    check(not np.ma.getmaskarray(u)[inner][:, [0, -1]].any(),
+          "no hole in the map at the channel's periodic ends")
+    block = (gx > 2.9e-4) & (gx < 3.1e-4)
+    check(np.ma.getmaskarray(u)[inner][:, block].any(), "the block is no fluid on the map")
 
     # a short run of the Poiseuille case writes everything it promises
     case = os.path.join(a.root, "tools/cases/poiseuille.toml")

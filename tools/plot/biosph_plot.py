@@ -46,6 +46,25 @@ def load(path):
         return data, units, float(g.attrs["time"])
 
 
+def periodic_extent(path):
+    """[(lower, upper)] of the periodic axes of the run a snapshot came from (None for the
+    others), read from the case summary biosph stores in the snapshot's `case` attribute;
+    [] when the snapshot has none."""
+    with h5py.File(path, "r") as f:
+        case = f["snapshot"].attrs.get("case", b"")
+    case = case.decode() if isinstance(case, bytes) else str(case)
+    entries = {}
+    for line in case.splitlines():
+        key, sep, value = line.partition(" = ")
+        if sep and key in ("domain.lower", "domain.upper", "domain.periodic"):
+            entries[key] = value.split("]")[0].strip("[ ").split(",")
+    if len(entries) < 3:
+        return []
+    return [(float(lo), float(hi)) if flag.strip() == "true" else None
+            for lo, hi, flag in zip(entries["domain.lower"], entries["domain.upper"],
+                                    entries["domain.periodic"])]
+
+
 def snapshot(args):
     data, units, time = load(args.file)
     if args.field not in data:
@@ -163,30 +182,50 @@ def hydrostatic(args):
     fig.savefig(args.output, dpi=120)
 
 
-def flow(args):
-    """The paper's Fig. 6: the biofilm's particles over the fluid's speed and streamlines (the
-    fluid's velocity interpolated linearly on a Delaunay triangulation of its particles)."""
+def fluid_velocity_grid(path, data, nx=300):
+    """The fluid's velocity on a regular grid (gx, gy, U, V; U and V masked outside the fluid),
+    interpolated linearly on a Delaunay triangulation of the fluid particles of snapshot
+    `path` (its fields `data`)."""
     import matplotlib.tri as mtri
 
-    data, _, time = load(args.file)
-    x, v, phase = data["position"], data["velocity"], data["phase"]
-    fluid, solid, wall = phase == FLUID, phase == BIOFILM, phase == WALL
-    fx, fy = x[fluid, 0], x[fluid, 1]
+    x, v = data["position"], data["velocity"]
+    fluid = data["phase"] == FLUID
+    fx, fy, fv = x[fluid, 0], x[fluid, 1], v[fluid]
+    lo, hi = [fx.min(), fy.min()], [fx.max(), fy.max()]
+    # A periodic x gets the fluid's images from a strip past each end, so the triangulation
+    # spans the whole period and the map reaches the domain's ends (without them the jagged
+    # first and last columns of particles leave white slivers there).
+    periodic = periodic_extent(path)
+    if periodic and periodic[0] is not None:
+        start, end = periodic[0]
+        length, strip = end - start, 0.05 * (end - start)
+        near_start, near_end = fx < start + strip, fx > end - strip
+        fy = np.concatenate([fy, fy[near_start], fy[near_end]])
+        fv = np.concatenate([fv, fv[near_start], fv[near_end]])
+        fx = np.concatenate([fx, fx[near_start] + length, fx[near_end] - length])
+        lo[0], hi[0] = start, end
     tri = mtri.Triangulation(fx, fy)
     # drop the long triangles that bridge the biofilm (no fluid inside it)
     t = tri.triangles
     edge = np.max([np.hypot(fx[t[:, i]] - fx[t[:, (i + 1) % 3]], fy[t[:, i]] - fy[t[:, (i + 1) % 3]])
                    for i in range(3)], axis=0)
-    spacing = np.median(edge)
-    tri.set_mask(edge > 2.0 * spacing)
-    nx = 300
-    gx = np.linspace(fx.min(), fx.max(), nx)
-    gy = np.linspace(fy.min(), fy.max(), max(int(nx * np.ptp(fy) / np.ptp(fx)), 20))
+    tri.set_mask(edge > 2.0 * np.median(edge))
+    gx = np.linspace(lo[0], hi[0], nx)
+    gy = np.linspace(lo[1], hi[1], max(int(nx * (hi[1] - lo[1]) / (hi[0] - lo[0])), 20))
     GX, GY = np.meshgrid(gx, gy)
-    U = mtri.LinearTriInterpolator(tri, v[fluid, 0])(GX, GY)
-    V = mtri.LinearTriInterpolator(tri, v[fluid, 1])(GX, GY)
+    return (gx, gy, mtri.LinearTriInterpolator(tri, fv[:, 0])(GX, GY),
+            mtri.LinearTriInterpolator(tri, fv[:, 1])(GX, GY))
+
+
+def flow(args):
+    """The paper's Fig. 6: the biofilm's particles over the fluid's speed and streamlines."""
+    data, _, time = load(args.file)
+    x, phase = data["position"], data["phase"]
+    solid, wall = phase == BIOFILM, phase == WALL
+    gx, gy, U, V = fluid_velocity_grid(args.file, data)
+    GX, GY = np.meshgrid(gx, gy)
     speed = np.ma.sqrt(U**2 + V**2)
-    aspect = np.ptp(fy) / np.ptp(fx)
+    aspect = np.ptp(gy) / np.ptp(gx)
     fig, ax = plt.subplots(figsize=(11, max(11 * aspect, 3) + 1))
     im = ax.pcolormesh(GX, GY, speed, cmap="Blues", shading="auto")
     ax.streamplot(gx, gy, U.filled(np.nan), V.filled(np.nan), color="0.25", density=args.density,
