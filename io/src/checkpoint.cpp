@@ -17,7 +17,9 @@ namespace biosph::io {
 
 namespace {
 
-constexpr std::uint64_t format_version = 1;
+// 2 (2026-12-18): the saved cell keys end in the particle's slab along x (CellList::slab_bits),
+// not in its sub-cell; keys of version 1 would group the particles wrongly.
+constexpr std::uint64_t format_version = 2;
 
 using detail::Handle;
 

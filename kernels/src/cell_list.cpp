@@ -32,13 +32,15 @@ CellList<T, Dim>::CellList(const GridSpec<T, Dim>& spec)
           << spec.cutoff;
       throw std::invalid_argument(msg.str());
     }
-    const double n = std::max(1.0, std::floor(len / double(spec.cutoff)));
-    if (n * sub_cells_per_axis >= double(morton_axis_limit<Dim>))
+    // Along x the edge is a little more than the cutoff (see slab_tolerance).
+    const double least_edge = double(spec.cutoff) * (a == 0 ? 1 + slab_tolerance : 1.0);
+    const double n = std::max(1.0, std::floor(len / least_edge));
+    // a key is the cell's Morton key and slab_bits more: half the axis limit leaves room
+    if (n * 2 >= double(morton_axis_limit<Dim>))
       throw std::invalid_argument("CellList: too many cells along axis " + std::to_string(a));
     cells_[a] = std::uint32_t(n);
     length_[a] = T(len);
     edge_[a] = T(len / n); // >= cutoff, so the 3^Dim stencil covers the support
-    inv_edge_[a] = T(n / len);
     total *= n;
   }
   if (total > max_cells)
@@ -60,6 +62,7 @@ const Permutation& CellList<T, Dim>::sort(std::array<std::span<T>, Dim> position
   parallel(n, [&](std::size_t begin, std::size_t end) {
     for (std::size_t i = begin; i < end; ++i) {
       std::array<std::uint32_t, Dim> c{};
+      std::uint32_t slab = 0;
       for (int a = 0; a < Dim; ++a) {
         T& x = positions[a][i];
         if (!std::isfinite(x)) {
@@ -75,16 +78,20 @@ const Permutation& CellList<T, Dim>::sort(std::array<std::span<T>, Dim> position
           if (x >= spec_.upper[a])
             x = spec_.lower[a]; // fmod rounding at exactly one period
         }
-        // Sub-cell coordinate: sub_cells_per_axis per cell edge. The Morton key of the
-        // sub-cell is the cell's key followed by the sub-cell's bits, so sorting by it orders
-        // particles by cell and, inside a cell, by sub-cell: consecutive particles (one SIMD
-        // batch) are close in space, so a batch outside the support is common and cheap to
-        // skip (see skips_empty_batches in gather.hpp).
-        const T sub = std::floor((x - spec_.lower[a]) * inv_edge_[a] * T(sub_cells_per_axis));
-        const T last = T(cells_[a] * sub_cells_per_axis - 1);
-        c[a] = std::uint32_t(std::min(std::max(sub, T(0)), last));
+        // Along x the slab (slabs_per_cell per edge) and the cell come from one floor, so
+        // they agree; a particle outside a non-periodic box counts in the edge cell's edge
+        // slab. In double: float positions would put a particle up to ~1e-4 slab widths off.
+        const std::uint32_t parts = a == 0 ? slabs_per_cell : 1;
+        const double sub = std::floor((double(x) - double(spec_.lower[a])) *
+                                      (double(cells_[a]) * parts / double(length_[a])));
+        const auto u = std::uint32_t(std::clamp(sub, 0.0, double(cells_[a] * parts - 1)));
+        c[a] = u / parts;
+        if (a == 0)
+          slab = u % parts;
       }
-      keys_[i] = morton_encode<Dim>(c);
+      // The cell's Morton key, then the slab: sorting orders particles by cell and, inside a
+      // cell, by slab along x, so a group's stencil can cut its side cells to whole slabs.
+      keys_[i] = (morton_encode<Dim>(c) << slab_bits) | slab;
     }
   });
   sorter_.sort(keys_, order_, sorted_keys_);
@@ -99,17 +106,23 @@ void CellList<T, Dim>::commit(std::uint64_t generation, const ParallelFor& paral
   }
   occupied_.clear();
   const std::size_t n = sorted_keys_.size();
-  constexpr int sub_bits = Dim * sub_cell_bits;
   for (std::size_t i = 0; i < n;) {
-    const std::uint64_t key = sorted_keys_[i] >> sub_bits; // the cell's own Morton key
+    const std::uint64_t key = sorted_keys_[i] >> slab_bits; // the cell's own Morton key
     std::size_t j = i + 1;
-    while (j < n && (sorted_keys_[j] >> sub_bits) == key)
+    while (j < n && (sorted_keys_[j] >> slab_bits) == key)
       ++j;
-    Occupied cell{std::uint32_t(i), std::uint32_t(j), morton_decode<Dim>(key)};
-    const std::size_t l = linear_index(cell.coords);
-    cell_begin_[l] = cell.begin;
-    cell_end_[l] = cell.end;
-    occupied_.push_back(cell);
+    const auto coords = morton_decode<Dim>(key);
+    const std::size_t l = linear_index(coords);
+    cell_begin_[l] = std::uint32_t(i);
+    cell_end_[l] = std::uint32_t(j);
+    for (std::size_t g = i; g < j;) { // the cell's groups, one per non-empty slab
+      std::size_t h = g + 1;
+      while (h < j && sorted_keys_[h] == sorted_keys_[g])
+        ++h;
+      occupied_.push_back({std::uint32_t(g), std::uint32_t(h), coords,
+                           std::uint32_t(sorted_keys_[g] & (slabs_per_cell - 1))});
+      g = h;
+    }
     i = j;
   }
   stencil_ranges_.resize(occupied_.size() * max_ranges);

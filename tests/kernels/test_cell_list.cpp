@@ -110,7 +110,9 @@ void check_against_brute_force(const PointSet<T, Dim>& set, T dx) {
     }
   }
 
-  // Each cell's particles are contiguous, cover [0, n) once, in increasing Morton order.
+  // Each group's particles are contiguous, cover [0, n) once, in increasing order of the
+  // cell's Morton key and then of the slab; each particle lies in its group's cell and slab.
+  using Cells = CellList<T, Dim>;
   std::size_t next = 0;
   std::uint64_t last_key = 0;
   for (std::size_t k = 0; k < cells.cell_count(); ++k) {
@@ -119,7 +121,9 @@ void check_against_brute_force(const PointSet<T, Dim>& set, T dx) {
     CHECK(last > first);
     next = last;
     const auto c = cells.cell_coordinates(k);
-    const std::uint64_t key = morton_encode<Dim>(c);
+    const std::uint32_t slab = cells.cell_slab(k);
+    REQUIRE(slab < Cells::slabs_per_cell);
+    const std::uint64_t key = (morton_encode<Dim>(c) << Cells::slab_bits) | slab;
     if (k > 0)
       CHECK(key > last_key);
     last_key = key;
@@ -129,9 +133,66 @@ void check_against_brute_force(const PointSet<T, Dim>& set, T dx) {
         const double rel = (double(x) - double(set.grid.lower[d])) / double(cells.cell_edge(d));
         const double cell = std::clamp(std::floor(rel), 0.0, double(cells.cells_per_axis()[d] - 1));
         REQUIRE(cell == double(c[d]));
+        if (d == 0) { // the slab, but for roundings at a slab's edge (rel is from T's edge)
+          const double in_cell =
+              std::clamp((rel - cell) * Cells::slabs_per_cell, 0.0, Cells::slabs_per_cell - 1e-9);
+          REQUIRE(in_cell >= slab - 1e-4);
+          REQUIRE(in_cell <= slab + 1 + 1e-4);
+        }
       }
   }
   CHECK(next == buf.size());
+}
+
+// Candidates (sum over groups of |group| x |stencil|) against the whole 3^Dim cells around
+// each particle's cell: the fraction the slabs save.
+template <class T, int Dim>
+double candidate_fraction(const CellList<T, Dim>& cells) {
+  double cut = 0, whole = 0;
+  for (std::size_t k = 0; k < cells.cell_count(); ++k) {
+    const auto [first, last] = cells.cell_particles(k);
+    double in_stencil = 0;
+    for (const auto& r : cells.neighbour_ranges(k))
+      in_stencil += r.end - r.begin;
+    cut += (last - first) * in_stencil;
+  }
+  // the whole stencils: the groups of one cell share its 3^Dim cells
+  for (std::size_t k = 0; k < cells.cell_count(); ++k) {
+    if (k > 0 && cells.cell_coordinates(k) == cells.cell_coordinates(k - 1))
+      continue;
+    std::size_t end = k;
+    while (end < cells.cell_count() && cells.cell_coordinates(end) == cells.cell_coordinates(k))
+      ++end;
+    const double members = cells.cell_particles(end - 1).second - cells.cell_particles(k).first;
+    double around = 0;
+    for (std::size_t j = 0; j < cells.cell_count(); ++j) {
+      bool near = true;
+      for (int d = 0; d < Dim; ++d) {
+        const long n = cells.cells_per_axis()[d];
+        long delta =
+            std::labs(long(cells.cell_coordinates(j)[d]) - long(cells.cell_coordinates(k)[d]));
+        if (cells.spec().periodic[d])
+          delta = std::min(delta, n - delta);
+        near = near && delta <= 1;
+      }
+      if (near)
+        around += cells.cell_particles(j).second - cells.cell_particles(j).first;
+    }
+    whole += members * around;
+  }
+  return cut / whole;
+}
+
+template <class T, int Dim>
+void check_candidate_fraction(const PointSet<T, Dim>& set, T dx) {
+  ParticleBuffer<T, Dim> buf;
+  biosph::test::fill(buf, set, dx);
+  CellList<T, Dim> cells(set.grid);
+  cells.rebuild(buf);
+  const double fraction = candidate_fraction(cells);
+  MESSAGE(Dim << "D: candidates / whole stencils = " << fraction);
+  CHECK(fraction > 0.70);
+  CHECK(fraction < 0.80);
 }
 
 } // namespace
@@ -169,6 +230,18 @@ TEST_CASE_TEMPLATE("cell list == brute force: lattice, jittered, colony, periodi
       p[0] += T(0.35); // a third of the block pokes out of the box
     check_against_brute_force(set, dx);
   }
+}
+
+TEST_CASE_TEMPLATE("cell list: a group's stencil keeps only the slabs of its side cells within "
+                   "reach, a quarter fewer candidates",
+                   T, float, double) {
+  // Side cells are cut to the slabs within the cutoff of the group's: on a uniform lattice
+  // with an edge near the cutoff, 5/8 of each of the 2 x 3^(Dim-1) side cells stays, so the
+  // candidates fall to (1 + 2 x 5/8) / 3 = 0.75 of the whole stencils. The oracle test above
+  // shows that no pair within the cutoff is lost.
+  const T dx = T(0.1), cutoff = T(3) * dx;
+  check_candidate_fraction(biosph::test::lattice<T, 2>(61, dx, cutoff, T(0.5), true), dx);
+  check_candidate_fraction(biosph::test::lattice<T, 3>(13, dx, cutoff, T(0.5), true), dx);
 }
 
 TEST_CASE("cell list: positions on periodic axes are wrapped into the box") {
