@@ -253,6 +253,10 @@ template <kernels::Real T, int Dim>
 struct WallSums {
   static constexpr int terms = 2 + 2 * Dim; // sum W, sum p W, sum rho r W (Dim), sum v W (Dim)
   static constexpr kernels::KernelTerms kernel_terms = kernels::KernelTerms::value;
+  // Six sums: skipping batches with no neighbour inside takes the stage from 8.5 % to 7.6 %
+  // of the example 3.1 step (bench_fsi, 1 thread, four alternations); the sums are the same,
+  // as a skipped batch would add zeros.
+  static constexpr bool skip_empty_batches = true;
   const T* density;
   std::array<const T*, Dim> velocity;
   const std::uint8_t* phase;
