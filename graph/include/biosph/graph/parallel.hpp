@@ -18,9 +18,12 @@
 
 namespace biosph::graph {
 
-/// Default number of cells per task: with ~27 particles per cell and ~100 neighbours each, a
-/// block of 16 cells is ~40k pair batches, far above TBB's per-task overhead.
-inline constexpr std::size_t default_cell_grain = 16;
+/// Default least number of cells (the cell list's groups, a slab of a cell each) per task:
+/// 256 groups are ~640 particles in the 2D example 3.1 and ~1,700 at 27 particles a 3D cell.
+/// Against 16 and 64, 256 made the example 3.1 step 1.10 and 1.06 times faster on 1 thread
+/// (the fastest of three runs, bench_fsi, 2026-12-18) and left 2 threads as they were: its
+/// ~30 stages a step each split into tasks, and small tasks cost more than their work.
+inline constexpr std::size_t default_cell_grain = 256;
 
 /// Runs pass(kernels::CellBlock) over the cells [0, n_cells) in parallel blocks.
 template <class Pass>
