@@ -40,6 +40,7 @@ CellList<T, Dim>::CellList(const GridSpec<T, Dim>& spec)
       throw std::invalid_argument("CellList: too many cells along axis " + std::to_string(a));
     cells_[a] = std::uint32_t(n);
     length_[a] = T(len);
+    bins_per_length_[a] = n * (a == 0 ? slabs_per_cell : 1) / len;
     edge_[a] = T(len / n); // >= cutoff, so the 3^Dim stencil covers the support
     total *= n;
   }
@@ -82,8 +83,7 @@ const Permutation& CellList<T, Dim>::sort(std::array<std::span<T>, Dim> position
         // they agree; a particle outside a non-periodic box counts in the edge cell's edge
         // slab. In double: float positions would put a particle up to ~1e-4 slab widths off.
         const std::uint32_t parts = a == 0 ? slabs_per_cell : 1;
-        const double sub = std::floor((double(x) - double(spec_.lower[a])) *
-                                      (double(cells_[a]) * parts / double(length_[a])));
+        const double sub = std::floor((double(x) - double(spec_.lower[a])) * bins_per_length_[a]);
         const auto u = std::uint32_t(std::clamp(sub, 0.0, double(cells_[a] * parts - 1)));
         c[a] = u / parts;
         if (a == 0)

@@ -87,12 +87,19 @@ std::vector<Neighbour<Dim>> from_cells(const CellList<T, Dim>& cells,
   return out;
 }
 
+// buf filled from set and sorted by a cell list of set's grid, which is returned.
 template <class T, int Dim>
-void check_against_brute_force(const PointSet<T, Dim>& set, T dx) {
-  ParticleBuffer<T, Dim> buf;
+CellList<T, Dim> sorted(ParticleBuffer<T, Dim>& buf, const PointSet<T, Dim>& set, T dx) {
   biosph::test::fill(buf, set, dx);
   CellList<T, Dim> cells(set.grid);
   cells.rebuild(buf);
+  return cells;
+}
+
+template <class T, int Dim>
+void check_against_brute_force(const PointSet<T, Dim>& set, T dx) {
+  ParticleBuffer<T, Dim> buf;
+  const auto cells = sorted(buf, set, dx);
   const auto expected = brute_force(buf, set.grid);
   const auto found = from_cells(cells, buf);
   CHECK(found.size() == expected.size());
@@ -186,10 +193,7 @@ double candidate_fraction(const CellList<T, Dim>& cells) {
 template <class T, int Dim>
 void check_candidate_fraction(const PointSet<T, Dim>& set, T dx) {
   ParticleBuffer<T, Dim> buf;
-  biosph::test::fill(buf, set, dx);
-  CellList<T, Dim> cells(set.grid);
-  cells.rebuild(buf);
-  const double fraction = candidate_fraction(cells);
+  const double fraction = candidate_fraction(sorted(buf, set, dx));
   MESSAGE(Dim << "D: candidates / whole stencils = " << fraction);
   CHECK(fraction > 0.70);
   CHECK(fraction < 0.80);

@@ -171,6 +171,7 @@ class CellList {
   GridSpec<T, Dim> spec_;
   std::array<std::uint32_t, Dim> cells_{};
   std::array<T, Dim> edge_{}, length_{};
+  std::array<double, Dim> bins_per_length_{}; // slabs (x) or cells (other axes) per metre
   RadixSorter sorter_;
   Permutation order_;
   std::vector<std::uint64_t> keys_, sorted_keys_;
