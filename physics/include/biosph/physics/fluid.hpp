@@ -334,8 +334,11 @@ template <kernels::Real T, int Dim>
 struct FluidMomentum {
   static constexpr int terms = Dim;
   static constexpr kernels::KernelTerms kernel_terms = kernels::KernelTerms::gradient;
-  // Dim sums of a heavy pair term: skipping batches with no neighbour inside pays (bench_fluid)
-  static constexpr bool skip_empty_batches = true;
+  // Skipping batches with no neighbour inside pays in 3D (27 stencil cells, most batches
+  // empty: 1.25x), not in 2D, where the test is a branch the CPU mispredicts once the fluid has
+  // flowed off its lattice: 1.37x slower on a jittered box, 1.28x in example 3.1 at t = 0.25 s
+  // (bench_fluid fluid_momentum_pass; docs/kernels.md, "Tuned on a lattice").
+  static constexpr bool skip_empty_batches = Dim == 3;
   FluidFacing<T> facing;
   std::array<const T*, Dim> mirror_velocity;
   std::array<T*, Dim> acceleration;
