@@ -109,10 +109,10 @@ void momentum_pass(benchmark::State& state, int n, bool jittered) {
   }
   CellList<T, Dim> cells(grid);
   cells.rebuild(buf);
-  const auto view = buf.template view<
-      In<field::Position>, In<field::Mass>, In<field::Density>, In<field::Pressure>,
-      In<field::InterfaceDensity>, In<field::InterfacePressure>, In<field::MirrorVelocity>,
-      In<field::PhaseTag>, Out<field::Acceleration>>();
+  const auto view = buf.template view<In<field::Position>, In<field::Mass>, In<field::Density>,
+                                      In<field::Pressure>, In<field::InterfaceDensity>,
+                                      In<field::InterfacePressure>, In<field::MirrorVelocity>,
+                                      In<field::PhaseTag>, Out<field::Acceleration>>();
   using Shipped = physics::FluidMomentum<T, Dim>;
   using Eval = std::conditional_t<kernels::skips_empty_batches<Shipped>() == skip, Shipped,
                                   OtherSkip<Shipped>>;

@@ -1,4 +1,5 @@
 #include "biosph/graph/pipeline.hpp"
+#include "biosph/physics/integrator_stages.hpp"
 #include "biosph/physics/sph_stages.hpp"
 #include "support/point_sets.hpp"
 
@@ -47,6 +48,21 @@ struct ProbeStage {
     if (probe->fail)
       throw std::runtime_error("probe asked to fail");
     --probe->active;
+  }
+};
+
+// A per-particle stage that counts its calls and fails when asked to.
+template <class ViewT, const char* Name>
+struct ParticleProbe {
+  using view_type = ViewT;
+  static constexpr const char* name = Name;
+  static constexpr physics::Granularity granularity = physics::Granularity::particles;
+  Probe* probe;
+  template <class Cells>
+  void operator()(const view_type&, const Cells&, CellBlock, const StepInfo&) const {
+    ++probe->started;
+    if (probe->fail)
+      throw std::runtime_error("probe asked to fail");
   }
 };
 
@@ -217,4 +233,101 @@ TEST_CASE("pipeline: runs inside a caller's task arena") {
   p.run({});
   CHECK(probe.started == 2);
   CHECK(probe.max_active == 1);
+}
+
+namespace {
+// kick, drift, continuity, density update, drift: through a pipeline (which fuses the
+// per-particle stages on either side of the pair pass) or called one by one over all cells.
+template <class T>
+std::vector<std::vector<T>> run_kick_drift(bool through_graph, std::size_t threads,
+                                           std::vector<std::vector<std::size_t>>* tasks = nullptr) {
+  const T dx = T(0.01);
+  auto set = bt::lattice<T, 3>(14, dx, T(3) * dx, T(0.3), false, 7);
+  ParticleBuffer<T, 3> buf;
+  bt::fill(buf, set, dx, T(1000), [](const std::array<T, 3>& x) {
+    return std::array<T, 3>{std::sin(T(50) * x[1]), x[0] * x[2], T(0.1)};
+  });
+  for (int d = 0; d < 3; ++d) {
+    auto a = buf.template span<field::Acceleration>(d);
+    for (std::size_t i = 0; i < a.size(); ++i)
+      a[i] = T(d + 1) * std::cos(T(i));
+  }
+  CellList<T, 3> cells(set.grid);
+  cells.rebuild(buf);
+  const auto w = SmoothingKernel<T, 3>::from_spacing(dx);
+  const StepInfo info{0, 1e-3, 0, {}};
+  graph::ThreadLimit limit(threads);
+  if (through_graph) {
+    graph::Pipeline<T, 3> p(buf, cells, 3);
+    p.add(physics::HalfKick<T, 3>{});
+    p.add(physics::HalfDrift<T, 3>{});
+    p.add(physics::ContinuityStage<T, 3>{w}); // reads velocity: after the kick
+    p.add(physics::DensityUpdate<T, 3>{});
+    p.add(physics::HalfDrift<T, 3>{});
+    p.run(info);
+    if (tasks)
+      *tasks = p.tasks();
+  } else {
+    const auto all = all_cells(cells);
+    auto by_hand = [&](const auto& stage) {
+      using S = std::decay_t<decltype(stage)>;
+      stage(physics::make_view<typename S::view_type>(buf), cells, all, info);
+    };
+    by_hand(physics::HalfKick<T, 3>{});
+    by_hand(physics::HalfDrift<T, 3>{});
+    by_hand(physics::ContinuityStage<T, 3>{w});
+    by_hand(physics::DensityUpdate<T, 3>{});
+    by_hand(physics::HalfDrift<T, 3>{});
+  }
+  std::vector<std::vector<T>> out;
+  auto keep = [&](auto tag, int comps) {
+    for (int c = 0; c < comps; ++c) {
+      auto x = buf.template span<decltype(tag)>(c);
+      out.emplace_back(x.begin(), x.end());
+    }
+  };
+  keep(field::Velocity{}, 3);
+  keep(field::Position{}, 3);
+  keep(field::DensityRate{}, 1);
+  keep(field::Density{}, 1);
+  return out;
+}
+} // namespace
+
+TEST_CASE_TEMPLATE("pipeline: per-particle stages that follow one another run as one task, "
+                   "bit for bit as one by one",
+                   T, float, double) {
+  const auto by_hand = run_kick_drift<T>(false, 1);
+  for (std::size_t threads : {1, 2}) {
+    std::vector<std::vector<std::size_t>> tasks;
+    const auto graphed = run_kick_drift<T>(true, threads, &tasks);
+    const std::vector<std::vector<std::size_t>> expected{{0, 1}, {2}, {3, 4}};
+    CHECK(tasks == expected);
+    REQUIRE(graphed.size() == by_hand.size());
+    for (std::size_t f = 0; f < by_hand.size(); ++f)
+      CHECK(std::memcmp(graphed[f].data(), by_hand[f].data(), by_hand[f].size() * sizeof(T)) == 0);
+  }
+}
+
+TEST_CASE("pipeline: a fused task times itself under its stages' names and names the one that "
+          "fails") {
+  Setup s;
+  Probe probe, other;
+  graph::Pipeline<double, 3> p(s.buf, s.cells);
+  p.add(ParticleProbe<V3, a_name>{&probe});
+  p.add(ParticleProbe<VB, b_name>{&probe});
+  p.add(ProbeStage<VC, c_name>{&other, 0}); // whole: a task of its own
+  p.add(ParticleProbe<VD, d_name>{&probe});
+  const std::vector<std::vector<std::size_t>> expected{{0, 1}, {2}, {3}};
+  CHECK(p.tasks() == expected);
+  CHECK(p.size() == 4); // the stage graph is unchanged: edges and order are per stage
+  CHECK(p.ordered(0, 1));
+  p.run({});
+  const auto times = p.stage_times();
+  REQUIRE(times.size() == 3);
+  CHECK(times[0].first == "a+b");
+  CHECK(times[1].first == "c");
+  CHECK(times[2].first == "d");
+  probe.fail = true;
+  CHECK_THROWS_WITH_AS(p.run({}), "stage 'a': probe asked to fail", graph::StageError);
 }

@@ -7,7 +7,12 @@
 // are therefore always ordered, by insertion. Redundant edges (implied through another stage)
 // are dropped, so stages with no path between them run concurrently. Inside a node the stage
 // runs over blocks of Morton-contiguous cells with tbb::parallel_for, unless it asks to be
-// called once (Granularity::whole). The graph is built on the first run and reused.
+// called once (Granularity::whole). Per-particle stages (Granularity::particles) added one
+// right after another share one node, a task: each block runs through all of them in turn,
+// which is the same as running them one after the other, since none reads another block's
+// particles. A step has a dozen such small updates; as nodes of their own they cost more in
+// graph hand-overs and parallel_for set-ups than in work (docs/fsi.md, "Throughput").
+// The graph is built on the first run and reused.
 
 #include "biosph/graph/parallel.hpp"
 #include "biosph/kernels/cell_list.hpp"
@@ -112,20 +117,27 @@ class Pipeline {
     Node node;
     node.name = S::name;
     detail::view_access<typename S::view_type>::collect(node.reads, node.writes);
-    node.body = [this, stage = std::move(stage)](const physics::StepInfo& info) {
+    constexpr auto granularity = physics::granularity_of<S>();
+    node.blockwise = granularity != physics::Granularity::whole;
+    node.body = [this, stage = std::move(stage)](const physics::StepInfo& info,
+                                                 kernels::CellBlock block) {
       const auto view = physics::make_view<typename S::view_type>(*particles_);
       cells_->check(view.generation());
-      if constexpr (physics::granularity_of<S>() == physics::Granularity::whole) {
-        stage(view, *cells_, kernels::all_cells(*cells_), info);
-      } else {
-        for_each_cell_block(
-            cells_->cell_count(),
-            [&](kernels::CellBlock block) { stage(view, *cells_, block, info); }, grain_);
-      }
+      stage(view, *cells_, block, info);
     };
     nodes_.push_back(std::move(node));
     derive_edges();
-    return nodes_.size() - 1;
+    const std::size_t index = nodes_.size() - 1;
+    const bool fuse = granularity == physics::Granularity::particles && !tasks_.empty() &&
+                      tasks_.back().per_particle;
+    if (fuse) {
+      tasks_.back().stages.push_back(index);
+      tasks_.back().name += "+" + nodes_[index].name;
+    } else {
+      tasks_.push_back(
+          {{index}, nodes_[index].name, granularity == physics::Granularity::particles, 0});
+    }
+    return index;
   }
 
   /// Runs every stage once, respecting the derived order. An exception in a stage reaches the
@@ -158,17 +170,27 @@ class Pipeline {
     return j < ancestors_.size() && i < ancestors_[j].size() && ancestors_[j][i];
   }
 
-  /// Wall time spent in each stage since construction or reset_times(), in insertion order
-  /// (stages that ran concurrently both count their own time).
+  /// The tasks the graph runs, in insertion order: each a list of stage indices, one stage or
+  /// per-particle stages that follow one another (run block by block as one node).
+  std::vector<std::vector<std::size_t>> tasks() const {
+    std::vector<std::vector<std::size_t>> t;
+    for (const auto& task : tasks_)
+      t.push_back(task.stages);
+    return t;
+  }
+
+  /// Wall time spent in each task since construction or reset_times(), in insertion order
+  /// (tasks that ran concurrently both count their own time). A task of several stages is
+  /// named by its stages joined with '+'.
   std::vector<std::pair<std::string, double>> stage_times() const {
     std::vector<std::pair<std::string, double>> t;
-    for (const auto& n : nodes_)
-      t.emplace_back(n.name, n.seconds);
+    for (const auto& task : tasks_)
+      t.emplace_back(task.name, task.seconds);
     return t;
   }
   void reset_times() {
-    for (auto& n : nodes_)
-      n.seconds = 0;
+    for (auto& task : tasks_)
+      task.seconds = 0;
   }
 
   /// The graph in Graphviz dot: one box per stage with its reads and writes.
@@ -209,9 +231,41 @@ class Pipeline {
   struct Node {
     std::string name;
     std::vector<int> reads, writes;
-    std::function<void(const physics::StepInfo&)> body;
-    double seconds = 0; // wall time spent in the body, over all runs
+    bool blockwise = true; // split over cell blocks (else called once with all cells)
+    std::function<void(const physics::StepInfo&, kernels::CellBlock)> body;
   };
+  struct Task {
+    std::vector<std::size_t> stages; // consecutive stage indices
+    std::string name;
+    bool per_particle = false; // its stages are Granularity::particles: more may join
+    double seconds = 0;        // wall time spent in the task, over all runs
+  };
+
+  // Runs stage i on one block; an exception leaves with the stage's name.
+  void run_stage(std::size_t i, kernels::CellBlock block) const {
+    try {
+      nodes_[i].body(info_, block);
+    } catch (const StageError&) {
+      throw;
+    } catch (const std::exception& e) {
+      throw StageError(nodes_[i].name, e.what());
+    } catch (...) {
+      throw StageError(nodes_[i].name, "unknown exception");
+    }
+  }
+  void run_task(const Task& task) const {
+    if (task.stages.size() == 1 && !nodes_[task.stages[0]].blockwise) {
+      run_stage(task.stages[0], kernels::all_cells(*cells_));
+      return;
+    }
+    for_each_cell_block(
+        cells_->cell_count(),
+        [&](kernels::CellBlock block) {
+          for (std::size_t i : task.stages)
+            run_stage(i, block);
+        },
+        grain_);
+  }
 
   static bool intersect(const std::vector<int>& a, const std::vector<int>& b) {
     for (int x : a)
@@ -256,30 +310,36 @@ class Pipeline {
     graph_ = std::make_unique<tbb::flow::graph>();
     start_ = std::make_unique<tbb::flow::broadcast_node<tbb::flow::continue_msg>>(*graph_);
     flow_.clear();
-    for (std::size_t i = 0; i < nodes_.size(); ++i)
+    std::vector<std::size_t> task_of(nodes_.size());
+    for (std::size_t t = 0; t < tasks_.size(); ++t) {
+      for (std::size_t i : tasks_[t].stages)
+        task_of[i] = t;
       flow_.push_back(std::make_unique<tbb::flow::continue_node<tbb::flow::continue_msg>>(
-          *graph_, [this, i](const tbb::flow::continue_msg&) {
-            try {
-              const auto t0 = std::chrono::steady_clock::now();
-              nodes_[i].body(info_);
-              nodes_[i].seconds +=
-                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-            } catch (const StageError&) {
-              throw;
-            } catch (const std::exception& e) {
-              throw StageError(nodes_[i].name, e.what());
-            } catch (...) {
-              throw StageError(nodes_[i].name, "unknown exception");
-            }
+          *graph_, [this, t](const tbb::flow::continue_msg&) {
+            const auto t0 = std::chrono::steady_clock::now();
+            run_task(tasks_[t]);
+            tasks_[t].seconds +=
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
           }));
-    std::vector<bool> has_predecessor(nodes_.size(), false);
-    for (const auto& e : edges_) {
+    }
+    // The stage edges between tasks (inside a task the order is the insertion order). Tasks hold
+    // consecutive stages and edges run forward, so the task graph has no cycle.
+    std::vector<StageEdge> task_edges;
+    for (const auto& e : edges_)
+      if (task_of[e.from] != task_of[e.to])
+        task_edges.push_back({task_of[e.from], task_of[e.to]});
+    std::sort(task_edges.begin(), task_edges.end(), [](const StageEdge& x, const StageEdge& y) {
+      return x.from != y.from ? x.from < y.from : x.to < y.to;
+    });
+    task_edges.erase(std::unique(task_edges.begin(), task_edges.end()), task_edges.end());
+    std::vector<bool> has_predecessor(tasks_.size(), false);
+    for (const auto& e : task_edges) {
       tbb::flow::make_edge(*flow_[e.from], *flow_[e.to]);
       has_predecessor[e.to] = true;
     }
-    for (std::size_t i = 0; i < nodes_.size(); ++i)
-      if (!has_predecessor[i])
-        tbb::flow::make_edge(*start_, *flow_[i]);
+    for (std::size_t t = 0; t < tasks_.size(); ++t)
+      if (!has_predecessor[t])
+        tbb::flow::make_edge(*start_, *flow_[t]);
   }
 
   Buffer* particles_;
@@ -287,6 +347,7 @@ class Pipeline {
   std::size_t grain_;
   tbb::task_arena* arena_;
   std::vector<Node> nodes_;
+  std::vector<Task> tasks_;
   std::vector<StageEdge> edges_;
   std::vector<std::vector<bool>> ancestors_; // ancestors_[j][i]: i runs before j
   physics::StepInfo info_;

@@ -96,6 +96,7 @@ struct TaitEquationOfState {
   using view_type = kernels::View<T, Dim, In<fld::Position>, In<fld::Density>, In<fld::PhaseTag>,
                                   Out<fld::Pressure>>;
   static constexpr const char* name = "equation_of_state";
+  static constexpr Granularity granularity = Granularity::particles;
   FluidParams fluid;
   BodyForce<T, Dim> body_force; ///< the run's: its ramp and split set what p_h takes off
   template <class Cells>
@@ -123,6 +124,7 @@ struct WallDensity {
       kernels::View<T, Dim, In<fld::Position>, In<fld::Pressure>, In<fld::InterfacePressure>,
                     In<fld::PhaseTag>, Out<fld::Density>, Out<fld::InterfaceDensity>>;
   static constexpr const char* name = "wall_density";
+  static constexpr Granularity granularity = Granularity::particles;
   FluidParams fluid;
   BodyForce<T, Dim> body_force; ///< the run's: its ramp and split set what p_h gives back
   template <class Cells>
@@ -456,6 +458,7 @@ struct NewtonianStress {
   using view_type =
       kernels::View<T, Dim, In<fld::VelocityGradient>, In<fld::PhaseTag>, Out<fld::Stress>>;
   static constexpr const char* name = "newtonian_stress";
+  static constexpr Granularity granularity = Granularity::particles;
   FluidParams fluid;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
@@ -506,6 +509,7 @@ struct MirrorFluidVelocity {
   using view_type =
       kernels::View<T, Dim, In<fld::Velocity>, In<fld::PhaseTag>, Out<fld::MirrorVelocity>>;
   static constexpr const char* name = "mirror_fluid_velocity";
+  static constexpr Granularity granularity = Granularity::particles;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
     const auto [first, last] = particle_range(cells, block);

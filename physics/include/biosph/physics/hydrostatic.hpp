@@ -78,6 +78,7 @@ struct SolidAmbientPressure {
   using view_type =
       kernels::View<T, Dim, In<fld::Position>, In<fld::PhaseTag>, Out<fld::ReferencePressure>>;
   static constexpr const char* name = "solid_ambient_pressure";
+  static constexpr Granularity granularity = Granularity::particles;
   HydrostaticField<Dim> field;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {

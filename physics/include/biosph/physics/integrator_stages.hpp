@@ -29,6 +29,7 @@ template <kernels::Real T, int Dim>
 struct HalfKick {
   using view_type = kernels::View<T, Dim, In<fld::Acceleration>, Out<fld::Velocity>>;
   static constexpr const char* name = "half_kick";
+  static constexpr Granularity granularity = Granularity::particles;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
@@ -48,6 +49,7 @@ template <kernels::Real T, int Dim>
 struct HalfDrift {
   using view_type = kernels::View<T, Dim, In<fld::Velocity>, Out<fld::Position>>;
   static constexpr const char* name = "half_drift";
+  static constexpr Granularity granularity = Granularity::particles;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
@@ -67,6 +69,7 @@ template <kernels::Real T, int Dim, class ValueTag, class RateTag>
 struct RateUpdate {
   using view_type = kernels::View<T, Dim, In<RateTag>, Out<ValueTag>>;
   static constexpr const char* name = ValueTag::name;
+  static constexpr Granularity granularity = Granularity::particles;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
@@ -98,6 +101,7 @@ struct BodyForce {
   using view_type =
       kernels::View<T, Dim, In<fld::Density>, In<fld::PhaseTag>, Out<fld::Acceleration>>;
   static constexpr const char* name = "body_force";
+  static constexpr Granularity granularity = Granularity::particles;
   std::array<T, Dim> g{};                     ///< gravity plus a uniform driving force [m/s^2]
   double ramp_time = 0;                       ///< t_d [s]; 0: full g from the start
   std::optional<HydrostaticField<Dim>> split; ///< the hydrostatic split's p_h, if on

@@ -270,6 +270,7 @@ struct JaumannStressRate {
   using view_type = kernels::View<T, Dim, In<fld::VelocityGradient>, In<fld::Stress>,
                                   In<fld::PhaseTag>, Out<fld::StressRate>>;
   static constexpr const char* name = "stress_rate";
+  static constexpr Granularity granularity = Granularity::particles;
   double shear_modulus = 0;
   PlaneModel plane = PlaneModel::plane_strain;
 
@@ -324,6 +325,7 @@ struct SolidEquationOfState {
       kernels::View<T, Dim, In<fld::Position>, In<fld::Density>, In<fld::ReferencePressure>,
                     In<fld::PhaseTag>, Out<fld::Pressure>>;
   static constexpr const char* name = "solid_equation_of_state";
+  static constexpr Granularity granularity = Granularity::particles;
   double bulk_modulus = 0;
   double rho0 = 0;
   BodyForce<T, Dim> body_force; ///< the run's: its ramp f(t) and the split's p_h
@@ -387,6 +389,7 @@ struct SolidStressTerm {
                                   In<fld::GradientCorrection>, In<fld::PhaseTag>, In<fld::Flags>,
                                   Out<fld::StressTerm>>;
   static constexpr const char* name = "solid_stress_term";
+  static constexpr Granularity granularity = Granularity::particles;
   bool corrected = true;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
@@ -487,6 +490,7 @@ struct ArtificialStressStage {
   using view_type = kernels::View<T, Dim, In<fld::Density>, In<fld::Pressure>, In<fld::Stress>,
                                   In<fld::PhaseTag>, Out<fld::ArtificialStress>>;
   static constexpr const char* name = "artificial_stress";
+  static constexpr Granularity granularity = Granularity::particles;
   double epsilon = 0.3;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
@@ -605,6 +609,7 @@ template <kernels::Real T, int Dim>
 struct PrescribedMotion {
   using view_type = kernels::View<T, Dim, In<fld::Flags>, Out<fld::Acceleration>>;
   static constexpr const char* name = "prescribed_motion";
+  static constexpr Granularity granularity = Granularity::particles;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
     const auto [first, last] = particle_range(cells, block);

@@ -29,9 +29,14 @@ struct StepInfo {
   std::array<double, 3> drive{};
 };
 
-/// How a stage may be split: over blocks of cells (each call writes only the particles of its
-/// block), or called once for all particles.
-enum class Granularity { cell_blocks, whole };
+/// How a stage may be split:
+/// - cell_blocks: over blocks of cells; a call writes only the particles of its block, and may
+///   read its neighbours' fields (a pair pass);
+/// - particles: over blocks of cells, and a call reads and writes only the particles of its
+///   block (a per-particle update: an equation of state, a kick). A pipeline runs such stages
+///   that follow one another as one task, each block through all of them in turn;
+/// - whole: called once for all particles.
+enum class Granularity { cell_blocks, particles, whole };
 
 namespace detail {
 template <class V>

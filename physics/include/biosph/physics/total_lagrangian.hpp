@@ -238,6 +238,7 @@ struct ReferenceStressTerm {
                                   In<fld::DeformationGradient>, In<fld::GradientCorrection>,
                                   In<fld::PhaseTag>, In<fld::Flags>, Out<fld::StressTerm>>;
   static constexpr const char* name = "reference_stress_term";
+  static constexpr Granularity granularity = Granularity::particles;
   double rho0 = 1000;
   bool corrected = true;
   template <class Cells>
