@@ -618,13 +618,26 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
     std::memcpy(sorted.data(), keys.bytes.data(), keys.bytes.size());
     if (sorted.size() != buf.size())
       refuse("its cell keys do not match its particles");
-    cells.restore(std::move(sorted), buf.generation());
     typename graph::VelocityVerlet<T, Dim>::State st;
     st.time = k.real("time");
     st.moved = k.real("moved");
     st.steps = k.count("steps");
     st.steps_since_rebuild = k.count("steps_since_rebuild");
     st.rebuilds = k.count("rebuilds");
+    if (k.format == io::checkpoint_format) {
+      cells.restore(std::move(sorted), buf.generation());
+    } else {
+      // keys of an older layout: sort afresh, as a rebuild between steps would
+      cells.rebuild(buf, graph::parallel_chunks());
+      st.moved = 0;
+      st.steps_since_rebuild = 0;
+      ++st.rebuilds;
+      if (opt.progress)
+        *opt.progress << "warning: " << opt.resume.string() << " is of checkpoint format "
+                      << k.format << " (this build writes " << io::checkpoint_format
+                      << "): its particles are sorted afresh, so the run goes on equal to "
+                         "round-off, not bit for bit\n";
+    }
     vv.resume(st);
     // output.* may differ from the run being continued: an interval that changed (or a
     // checkpoint interval the first run did not have) restarts on its own multiples after t.

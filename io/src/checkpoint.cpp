@@ -17,10 +17,6 @@ namespace biosph::io {
 
 namespace {
 
-// 2 (2026-12-18): the saved cell keys end in the particle's slab along x (CellList::slab_bits),
-// not in its sub-cell; keys of version 1 would group the particles wrongly.
-constexpr std::uint64_t format_version = 2;
-
 using detail::Handle;
 
 hid_t file_type(ArrayType t) {
@@ -159,7 +155,7 @@ void write_checkpoint(const std::filesystem::path& path, const Checkpoint& c) {
                   H5Gclose);
     if (g.id < 0 || arrays.id < 0)
       fail_write(tmp, "create the checkpoint groups");
-    attribute(g.id, "format_version", H5T_NATIVE_UINT64, format_version, tmp);
+    attribute(g.id, "format_version", H5T_NATIVE_UINT64, checkpoint_format, tmp);
     attribute(g.id, "checksum", H5T_NATIVE_UINT64, checksum(c), tmp);
     for (const auto& [k, v] : c.text)
       text_attribute(g.id, "text:" + k, v, tmp);
@@ -245,9 +241,11 @@ Checkpoint read_checkpoint(const std::filesystem::path& path) {
   }
   if (!have_version || !have_sum)
     throw bad("no format version or checksum");
-  if (version != format_version)
+  if (version < oldest_checkpoint_format || version > checkpoint_format)
     throw bad("format version " + std::to_string(version) + ", this build reads " +
-              std::to_string(format_version));
+              std::to_string(oldest_checkpoint_format) + " to " +
+              std::to_string(checkpoint_format));
+  c.format = version;
   // arrays, in name order (HDF5's index), as they were written in name order
   Handle arrays(H5Gopen2(g.id, "arrays", H5P_DEFAULT), H5Gclose);
   if (arrays.id < 0)

@@ -282,6 +282,32 @@ def main():
     r = run([exe, "run", case, "--out", os.path.join(a.work, "p"), "--resume", saved,
              "--set", 'case.precision="float"'])
     check(r.returncode == 2 and "double" in r.stderr, "a checkpoint of another precision is refused")
+    # a checkpoint of the older format 1 (cell keys of another layout; the checksum does not
+    # cover the version) resumes with a fresh sort and a warning: at 2T it equals the direct
+    # run to round-off (the viscous channel damps what a new summation order changes), in
+    # another particle order; a format this build does not know is refused
+    older = os.path.join(a.work, "older")
+    run([exe, "run", case, "--out", older, "--set", "run.end_time=0.045"])
+    older_chk = os.path.join(older, "poiseuille_checkpoint.h5")
+    with h5py.File(older_chk, "r+") as f:
+        f["checkpoint"].attrs["format_version"] = np.uint64(1)
+    r = run([exe, "run", case, "--out", older, "--set", "run.end_time=0.09", "--resume", older_chk])
+    check(r.returncode == 0 and "checkpoint format 1" in r.stderr and "sorted afresh" in r.stderr,
+          "a format-1 checkpoint resumes with a warning: " + (r.stderr.strip()[:160] or "none"))
+    with h5py.File(os.path.join(direct, "poiseuille_checkpoint.h5"), "r") as fa, \
+            h5py.File(older_chk, "r") as fb:
+        ga, gb = fa["checkpoint/arrays"], fb["checkpoint/arrays"]
+        ia, ib = np.argsort(ga["id.0"][()]), np.argsort(gb["id.0"][()])
+        va, vb = ga["velocity.0"][()][ia], gb["velocity.0"][()][ib]
+        gap = np.abs(va - vb).max() / np.abs(va).max()
+        check(fb["checkpoint"].attrs["format_version"] == 2 and gap < 1e-9,
+              f"... and ends at 2T equal to the direct run to {gap:.1e} of max |u| (< 1e-9), "
+              "written in format 2")
+    with h5py.File(older_chk, "r+") as f:
+        f["checkpoint"].attrs["format_version"] = np.uint64(3)
+    r = run([exe, "run", case, "--out", older, "--set", "run.end_time=0.12", "--resume", older_chk])
+    check(r.returncode == 2 and "format version 3, this build reads 1 to 2" in r.stderr,
+          "a checkpoint of an unknown format is refused: " + r.stderr.strip()[:120])
 
     # a flux drive (docs/fsi.md, "The channel's flux") holds the flux of the periodic channel:
     # the same Poiseuille channel driven by its steady flux instead of its body force needs

@@ -10,8 +10,8 @@
 // called once (Granularity::whole). Per-particle stages (Granularity::particles) added one
 // right after another share one node, a task: each block runs through all of them in turn,
 // which is the same as running them one after the other, since none reads another block's
-// particles. A step has a dozen such small updates; as nodes of their own they cost more in
-// graph hand-overs and parallel_for set-ups than in work (docs/fsi.md, "Throughput").
+// particles, and saves the graph a node and a parallel loop for each (the example 3.1 step
+// runs 14 nodes for its 23 stages, 1-2 % faster; docs/fsi.md, "Throughput").
 // The graph is built on the first run and reused.
 
 #include "biosph/graph/parallel.hpp"
@@ -267,6 +267,9 @@ class Pipeline {
         grain_);
   }
 
+  static bool edge_order(const StageEdge& x, const StageEdge& y) {
+    return x.from != y.from ? x.from < y.from : x.to < y.to;
+  }
   static bool intersect(const std::vector<int>& a, const std::vector<int>& b) {
     for (int x : a)
       for (int y : b)
@@ -301,9 +304,7 @@ class Pipeline {
           reach[k] = true;
     }
     ancestors_.push_back(reach);
-    std::sort(edges_.begin(), edges_.end(), [](const StageEdge& x, const StageEdge& y) {
-      return x.from != y.from ? x.from < y.from : x.to < y.to;
-    });
+    std::sort(edges_.begin(), edges_.end(), edge_order);
   }
 
   void build_graph() {
@@ -328,9 +329,7 @@ class Pipeline {
     for (const auto& e : edges_)
       if (task_of[e.from] != task_of[e.to])
         task_edges.push_back({task_of[e.from], task_of[e.to]});
-    std::sort(task_edges.begin(), task_edges.end(), [](const StageEdge& x, const StageEdge& y) {
-      return x.from != y.from ? x.from < y.from : x.to < y.to;
-    });
+    std::sort(task_edges.begin(), task_edges.end(), edge_order);
     task_edges.erase(std::unique(task_edges.begin(), task_edges.end()), task_edges.end());
     std::vector<bool> has_predecessor(tasks_.size(), false);
     for (const auto& e : task_edges) {

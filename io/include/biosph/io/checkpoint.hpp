@@ -29,7 +29,17 @@ struct CheckpointArray {
   std::size_t count() const { return bytes.size() / element_size(); }
 };
 
+/// The format this build writes. 2 (2026-12-18): the saved cell keys end in the particle's
+/// slab along x (CellList::slab_bits), not in its sub-cell.
+inline constexpr std::uint64_t checkpoint_format = 2;
+/// The oldest format this build reads. A checkpoint older than checkpoint_format holds cell
+/// keys of another layout: its particles are re-sorted on reading, so the run goes on equal
+/// to round-off, not bit for bit.
+inline constexpr std::uint64_t oldest_checkpoint_format = 1;
+
 struct Checkpoint {
+  std::uint64_t format = checkpoint_format; ///< the format it was read in (written: always
+                                            ///< checkpoint_format)
   std::map<std::string, std::string> text;
   std::map<std::string, double> reals;
   std::map<std::string, std::uint64_t> counts;
