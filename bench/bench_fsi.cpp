@@ -8,10 +8,14 @@
 // fsi_step/double/2d/example_3_1_total_lagrangian/threads:<t> (solid.formulation =
 // "total_lagrangian", whose solid stages are reference_rates, reference_deformation,
 // reference_stress_term and reference_momentum). Counters: particle_steps_per_second and
-// share_<stage> (fluid: continuity, equation_of_state, mirror_fluid_velocity,
-// wall_extrapolation, wall_density, fluid_momentum; interface: interface_force; solid:
-// solid_rates, stress_rate, solid_equation_of_state, solid_stress_term, artificial_stress,
-// solid_momentum, prescribed_motion).
+// share_<task> for each task of the graph: a pair pass (continuity, wall_extrapolation,
+// fluid_momentum, interface_force, solid_rates, solid_momentum, ...) or per-particle stages
+// that run as one task, named joined by '+' (equation_of_state+mirror_fluid_velocity,
+// half_kick+half_drift, ...; docs/graph.md).
+//
+// The particles start on their lattice, where the drivers' branches repeat from group to
+// group; a fluid that has flowed runs its pair passes slower (docs/kernels.md, "Tuned on a
+// lattice"). Time a flowed state with a run resumed from a checkpoint of the shear phase.
 
 #include "biosph/graph/coupled_model.hpp"
 #include "biosph/physics/geometry.hpp"
