@@ -161,18 +161,17 @@ TEST_CASE("pipeline: a stale cell list inside a stage is reported with the stage
 }
 
 namespace {
-template <class T>
-std::vector<std::vector<T>> fields(ParticleBuffer<T, 3>& b) {
+// Every component of the fields Tags, copied out of the buffer.
+template <class... Tags, class T>
+std::vector<std::vector<T>> copy_fields(ParticleBuffer<T, 3>& b) {
   std::vector<std::vector<T>> out;
-  auto keep = [&](auto tag, int comps) {
-    for (int c = 0; c < comps; ++c) {
+  auto keep = [&](auto tag) {
+    for (int c = 0; c < decltype(tag)::components(3); ++c) {
       auto x = b.template span<decltype(tag)>(c);
       out.emplace_back(x.begin(), x.end());
     }
   };
-  keep(field::Density{}, 1);
-  keep(field::DensityRate{}, 1);
-  keep(field::VelocityGradient{}, 9);
+  (keep(Tags{}), ...);
   return out;
 }
 
@@ -208,7 +207,7 @@ std::vector<std::vector<T>> run_three_passes(bool through_graph, std::size_t thr
                                         In<field::Density>, Out<field::VelocityGradient>>(),
                       Backend::simd, all);
   }
-  return fields(buf);
+  return copy_fields<field::Density, field::DensityRate, field::VelocityGradient>(buf);
 }
 } // namespace
 
@@ -279,18 +278,7 @@ std::vector<std::vector<T>> run_kick_drift(bool through_graph, std::size_t threa
     by_hand(physics::DensityUpdate<T, 3>{});
     by_hand(physics::HalfDrift<T, 3>{});
   }
-  std::vector<std::vector<T>> out;
-  auto keep = [&](auto tag, int comps) {
-    for (int c = 0; c < comps; ++c) {
-      auto x = buf.template span<decltype(tag)>(c);
-      out.emplace_back(x.begin(), x.end());
-    }
-  };
-  keep(field::Velocity{}, 3);
-  keep(field::Position{}, 3);
-  keep(field::DensityRate{}, 1);
-  keep(field::Density{}, 1);
-  return out;
+  return copy_fields<field::Velocity, field::Position, field::DensityRate, field::Density>(buf);
 }
 } // namespace
 
