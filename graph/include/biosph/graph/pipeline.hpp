@@ -11,7 +11,7 @@
 // right after another share one node, a task: each block runs through all of them in turn,
 // which is the same as running them one after the other, since none reads another block's
 // particles, and saves the graph a node and a parallel loop for each (the example 3.1 step
-// runs 14 nodes for its 23 stages, 1-2 % faster; docs/fsi.md, "Throughput").
+// runs 15 nodes for its 23 stages, 1-2 % faster; docs/fsi.md, "Throughput").
 // The graph is built on the first run and reused.
 
 #include "biosph/graph/parallel.hpp"
