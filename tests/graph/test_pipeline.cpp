@@ -28,11 +28,11 @@ struct Probe {
 // On entry, waits (bounded, 2 s) until `expect` stages have started or the probe is done; a
 // serial schedule cannot make that happen, so `overlap` is observed, not assumed. No sleep, no
 // barrier that could hang.
-template <class ViewT, const char* Name>
+template <class ViewT, const char* Name, physics::Granularity G = physics::Granularity::whole>
 struct ProbeStage {
   using view_type = ViewT;
   static constexpr const char* name = Name;
-  static constexpr physics::Granularity granularity = physics::Granularity::whole;
+  static constexpr physics::Granularity granularity = G;
   Probe* probe;
   int expect;
   template <class Cells>
@@ -48,21 +48,6 @@ struct ProbeStage {
     if (probe->fail)
       throw std::runtime_error("probe asked to fail");
     --probe->active;
-  }
-};
-
-// A per-particle stage that counts its calls and fails when asked to.
-template <class ViewT, const char* Name>
-struct ParticleProbe {
-  using view_type = ViewT;
-  static constexpr const char* name = Name;
-  static constexpr physics::Granularity granularity = physics::Granularity::particles;
-  Probe* probe;
-  template <class Cells>
-  void operator()(const view_type&, const Cells&, CellBlock, const StepInfo&) const {
-    ++probe->started;
-    if (probe->fail)
-      throw std::runtime_error("probe asked to fail");
   }
 };
 
@@ -302,10 +287,11 @@ TEST_CASE("pipeline: a fused task times itself under its stages' names and names
   Setup s;
   Probe probe, other;
   graph::Pipeline<double, 3> p(s.buf, s.cells);
-  p.add(ParticleProbe<V3, a_name>{&probe});
-  p.add(ParticleProbe<VB, b_name>{&probe});
+  constexpr auto per_particle = physics::Granularity::particles;
+  p.add(ProbeStage<V3, a_name, per_particle>{&probe, 0});
+  p.add(ProbeStage<VB, b_name, per_particle>{&probe, 0});
   p.add(ProbeStage<VC, c_name>{&other, 0}); // whole: a task of its own
-  p.add(ParticleProbe<VD, d_name>{&probe});
+  p.add(ProbeStage<VD, d_name, per_particle>{&probe, 0});
   const std::vector<std::vector<std::size_t>> expected{{0, 1}, {2}, {3}};
   CHECK(p.tasks() == expected);
   CHECK(p.size() == 4); // the stage graph is unchanged: edges and order are per stage

@@ -118,7 +118,7 @@ class Pipeline {
     node.name = S::name;
     detail::view_access<typename S::view_type>::collect(node.reads, node.writes);
     constexpr auto granularity = physics::granularity_of<S>();
-    node.blockwise = granularity != physics::Granularity::whole;
+    node.granularity = granularity;
     node.body = [this, stage = std::move(stage)](const physics::StepInfo& info,
                                                  kernels::CellBlock block) {
       const auto view = physics::make_view<typename S::view_type>(*particles_);
@@ -128,14 +128,14 @@ class Pipeline {
     nodes_.push_back(std::move(node));
     derive_edges();
     const std::size_t index = nodes_.size() - 1;
-    const bool fuse = granularity == physics::Granularity::particles && !tasks_.empty() &&
-                      tasks_.back().per_particle;
+    constexpr auto per_particle = physics::Granularity::particles;
+    const bool fuse = granularity == per_particle && !tasks_.empty() &&
+                      nodes_[tasks_.back().stages.back()].granularity == per_particle;
     if (fuse) {
       tasks_.back().stages.push_back(index);
       tasks_.back().name += "+" + nodes_[index].name;
     } else {
-      tasks_.push_back(
-          {{index}, nodes_[index].name, granularity == physics::Granularity::particles, 0});
+      tasks_.push_back({{index}, nodes_[index].name, 0});
     }
     return index;
   }
@@ -231,14 +231,13 @@ class Pipeline {
   struct Node {
     std::string name;
     std::vector<int> reads, writes;
-    bool blockwise = true; // split over cell blocks (else called once with all cells)
+    physics::Granularity granularity = physics::Granularity::cell_blocks;
     std::function<void(const physics::StepInfo&, kernels::CellBlock)> body;
   };
   struct Task {
     std::vector<std::size_t> stages; // consecutive stage indices
     std::string name;
-    bool per_particle = false; // its stages are Granularity::particles: more may join
-    double seconds = 0;        // wall time spent in the task, over all runs
+    double seconds = 0; // wall time spent in the task, over all runs
   };
 
   // Runs stage i on one block; an exception leaves with the stage's name.
@@ -254,7 +253,7 @@ class Pipeline {
     }
   }
   void run_task(const Task& task) const {
-    if (task.stages.size() == 1 && !nodes_[task.stages[0]].blockwise) {
+    if (nodes_[task.stages[0]].granularity == physics::Granularity::whole) { // a task alone
       run_stage(task.stages[0], kernels::all_cells(*cells_));
       return;
     }
