@@ -128,6 +128,7 @@ Setup<T, Dim> make_setup(const io::Case& c) {
   sm.solid.stress_epsilon = c.stress_epsilon;
   sm.solid.stress_exponent = c.stress_exponent;
   sm.solid.correct_gradient = c.correct_gradient;
+  sm.solid.correct_at_interface = c.interface_divergence == "corrected";
   sm.solid.formulation = c.formulation == "total_lagrangian"
                              ? physics::SolidFormulation::total_lagrangian
                              : physics::SolidFormulation::updated_lagrangian;

@@ -28,8 +28,8 @@ const std::map<std::string, std::vector<std::string>>& schema() {
       {"solid",
        {"density", "youngs_modulus", "shear_modulus", "poisson_ratio", "max_poisson_ratio", "plane",
         "alpha", "beta", "artificial_stress", "stress_epsilon", "stress_exponent",
-        "correct_gradient", "reference_pressure", "viscous_coupling", "interface_acceleration",
-        "formulation", "hourglass"}},
+        "correct_gradient", "reference_pressure", "interface_divergence", "viscous_coupling",
+        "interface_acceleration", "formulation", "hourglass"}},
       {"forces", {"gravity", "body_force", "ramp_time", "hydrostatic_split"}},
       {"run", {"end_time", "time_step_safety", "skin", "max_steps"}},
       {"output", {"directory", "every", "fields", "monitor_every", "checkpoint_every"}},
@@ -571,6 +571,13 @@ Case parse_case(const std::string& text, const std::string& file,
     c.correct_gradient = r.boolean(*n, "solid.correct_gradient");
   str("solid", "reference_pressure", c.reference_pressure);
   one_of("solid", "reference_pressure", c.reference_pressure, {"hydrostatic", "none"});
+  str("solid", "interface_divergence", c.interface_divergence);
+  one_of("solid", "interface_divergence", c.interface_divergence, {"plain", "corrected"});
+  if (c.interface_divergence == "corrected" && c.reference_pressure != "none")
+    r.fail(get("solid", "interface_divergence"), "solid.interface_divergence",
+           "\"corrected\" needs solid.reference_pressure = \"none\": a reference pressure "
+           "already carries the fluid's pressure in the solid's stress, and the corrected "
+           "divergence would count that traction a second time (docs/fsi.md)");
   if (const auto* n = get("solid", "viscous_coupling"))
     c.viscous_coupling = r.boolean(*n, "solid.viscous_coupling");
   if (const auto* n = get("solid", "interface_acceleration"))
@@ -911,6 +918,7 @@ std::string Case::describe() const {
     << "solid.formulation = \"" << formulation << "\"\n"
     << "solid.hourglass = " << fmt_double(hourglass) << "\n"
     << "solid.reference_pressure = \"" << reference_pressure << "\"\n"
+    << "solid.interface_divergence = \"" << interface_divergence << "\"\n"
     << "solid.viscous_coupling = " << (viscous_coupling ? "true" : "false") << "\n"
     << "solid.interface_acceleration = " << (interface_acceleration ? "true" : "false") << "\n"
     << "forces.gravity = " << v(gravity) << " m/s^2\n"

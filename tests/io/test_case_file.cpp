@@ -57,6 +57,7 @@ correct_gradient = false
 formulation = "total_lagrangian"
 hourglass = 0.05
 reference_pressure = "none"
+interface_divergence = "corrected"
 viscous_coupling = false
 interface_acceleration = false
 
@@ -240,6 +241,7 @@ TEST_CASE("case file: every documented key is read into its value") {
   CHECK(c.hourglass == 0.05);
   CHECK(c.initial_pressure == "hydrostatic");
   CHECK(c.reference_pressure == "none");
+  CHECK(c.interface_divergence == "corrected");
   CHECK_FALSE(c.viscous_coupling);
   CHECK_FALSE(c.interface_acceleration);
   CHECK(c.has_fluid);
@@ -248,6 +250,7 @@ TEST_CASE("case file: every documented key is read into its value") {
   const auto b = io::parse_case(solid_case, "solid.toml");
   CHECK(b.has_solid);
   CHECK(b.youngs_modulus == doctest::Approx(3.0)); // E = 2 G (1 + nu), G = 1 Pa (Table 1)
+  CHECK(b.interface_divergence == "plain");        // the default
   REQUIRE(b.geometry.size() == 1);
   CHECK(b.geometry[0].type == "half_ellipsoid");
   CHECK(b.geometry[0].anchored);

@@ -471,7 +471,9 @@ struct PlateUnderLoad {
   graph::CoupledModel<double, 2> model;
   GridSpec<double, 2> grid;
 
-  explicit PlateUnderLoad(bool water) {
+  /// `correct_at_interface`: the corrected stress divergence also in the wet rows.
+  explicit PlateUnderLoad(bool water, bool correct_at_interface = false) {
+    model.solid.correct_at_interface = correct_at_interface;
     model.fluid.rho0 = rho_f;
     model.fluid.dynamic_viscosity = 1e-3;
     model.fluid.sound_speed = 50; // > 10 sqrt(g H_w); the solid's c (555 m/s) sets the step
@@ -545,25 +547,35 @@ TEST_CASE("a plate under a water column bends as the same plate under the same l
   // along the span as a uniform load, and no water gets into the plate. Both plates share the
   // solid's discretisation error, which at 5 across is large: the dry plate sags 1.76 times
   // the clamped-clamped Euler-Bernoulli value q L^4 / (384 D) (docs/fsi.md; Timoshenko's shear
-  // adds 3 % to that value). Measured: wet / dry = 1.037. The wet plate's top row keeps the
-  // plain stress divergence (docs/fsi.md), the side walls hold some of the water next to them,
-  // and the load follows the bent surface: each is a few per cent, so the bound is the issue's
-  // 5 %. At rest the total load is the water's weight whatever the details of Eq. 28 (dropping
-  // its g term at the interface changes the deflection by 4e-5 of it): what this test can
-  // catch is a missing or misplaced interface force (without the interface force stage the
-  // wet plate carries only its own weight: ratio 0.60, measured), or water leaking through.
-  PlateUnderLoad wet(true), dry(false);
+  // adds 3 % to that value). Measured: wet / dry = 1.037 with the shipped plain divergence in
+  // the wet rows, 1.007 with the corrected one there (solid.interface_divergence). The plain
+  // sum's cut support softens the top rows in bending (the corrected one is exact for a linear
+  // stress field up to the surface, docs/solid.md), so the plain plate gets the issue's 5 %.
+  // With the correction what is left is the side walls holding some of the water next to them
+  // and the load following the bent surface, a fraction of a per cent: 2 %, and closer than
+  // the plain plate. At rest the total load is the water's weight whatever the details of
+  // Eq. 28 (dropping its g term at the interface changes the deflection by 4e-5 of it): what
+  // this test can catch is a missing or misplaced interface force (without the interface
+  // force stage the wet plate carries only its own weight: ratio 0.60, measured), water
+  // leaking through, and the correction not reaching the wet rows.
+  PlateUnderLoad wet(true), wet_corrected(true, true), dry(false);
   const auto [w_wet, crossed] = wet.settle(0.25);
+  const auto [w_corrected, crossed_corrected] = wet_corrected.settle(0.25);
   const double w_dry = dry.settle(0.25).first;
+  MESSAGE("corrected divergence in the wet rows: wet " << -w_corrected * 1e3 << " mm (ratio "
+                                                       << w_corrected / w_dry << ")");
   const double D = 1e9 * std::pow(PlateUnderLoad::t, 3) / (12 * (1 - 0.3 * 0.3));
   const double analytic = PlateUnderLoad::load * std::pow(PlateUnderLoad::L, 4) / (384 * D);
   MESSAGE("mid-span deflection over t = 0.15..0.25 s: wet "
           << -w_wet * 1e3 << " mm, dry " << -w_dry * 1e3 << " mm (ratio " << w_wet / w_dry
           << "); analytic " << analytic * 1e3 << " mm, dry / analytic " << -w_dry / analytic);
   CHECK(crossed == 0);
+  CHECK(crossed_corrected == 0);
   // the dry plate sags as the solid's known error at 5 across says: not stiffer than the
   // analytic value (within the issue's 5 %), and not twice as soft
   CHECK(-w_dry > 0.95 * analytic);
   CHECK(-w_dry < 2 * analytic);
   CHECK(w_wet / w_dry == doctest::Approx(1.0).epsilon(0.05));
+  CHECK(w_corrected / w_dry == doctest::Approx(1.0).epsilon(0.02));
+  CHECK(std::abs(w_corrected / w_dry - 1) < std::abs(w_wet / w_dry - 1));
 }

@@ -72,11 +72,13 @@ struct SolidModel : Discretisation<T, Dim> {
         physics::SolidEquationOfState<T, Dim>{solid.bulk_modulus(Dim), solid.rho0, body_force});
     if (reference) {
       vv.add_state_stage(physics::ReferenceDeformationStage<T, Dim>{ref});
-      vv.add_state_stage(physics::ReferenceStressTerm<T, Dim>{solid.rho0, solid.correct_gradient});
+      vv.add_state_stage(physics::ReferenceStressTerm<T, Dim>{solid.rho0, solid.correct_gradient,
+                                                              solid.correct_at_interface});
       vv.add_force_stage(physics::ReferenceMomentumStage<T, Dim>{ref});
     } else {
       vv.add_state_stage(physics::SolidWallStressStage<T, Dim>{w, solid.rho0, body_force});
-      vv.add_state_stage(physics::SolidStressTerm<T, Dim>{solid.correct_gradient});
+      vv.add_state_stage(
+          physics::SolidStressTerm<T, Dim>{solid.correct_gradient, solid.correct_at_interface});
       if (solid.artificial_stress)
         vv.add_state_stage(physics::ArtificialStressStage<T, Dim>{solid.stress_epsilon});
       vv.add_force_stage(physics::SolidMomentumStage<T, Dim>{w, solid, this->dx, wall_density()});

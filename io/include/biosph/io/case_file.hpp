@@ -111,6 +111,9 @@ struct Case {
   /// "hydrostatic": each solid particle starts pre-stressed with the fluid's hydrostatic
   /// pressure at its position (MODEL.md sec. 6); "none": p_ref = 0.
   std::string reference_pressure = "hydrostatic";
+  /// "plain": the stress divergence at particles with a fluid neighbour is the plain SPH sum;
+  /// "corrected": corrected there too (only with reference_pressure = "none"; docs/fsi.md)
+  std::string interface_divergence = "plain";
   bool viscous_coupling = true;       ///< the fluid's shear acts on the solid (MODEL.md sec. 7)
   bool interface_acceleration = true; ///< a_s in an interface solid's Eq. 28 (MODEL.md sec. 6)
   bool has_fluid = false, has_solid = false; ///< which particle phases the geometry makes

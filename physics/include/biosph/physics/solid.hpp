@@ -67,8 +67,12 @@ struct SolidParams {
   double beta = 0;  ///< artificial viscosity, quadratic
   bool artificial_stress = true;
   bool correct_gradient = true; ///< L M^-1 (SolidRates); false: the paper's plain Eq. 7
-  double stress_epsilon = 0.3;  ///< e of Eq. 33
-  int stress_exponent = 4;      ///< n of Eq. 33
+  /// The corrected divergence also at particles with a fluid neighbour. Only for a solid that
+  /// carries no reference pressure: p_ref already holds the fluid's pressure in the solid's
+  /// stress, and the corrected divergence would count that traction twice (docs/fsi.md).
+  bool correct_at_interface = false;
+  double stress_epsilon = 0.3; ///< e of Eq. 33
+  int stress_exponent = 4;     ///< n of Eq. 33
   SolidFormulation formulation = SolidFormulation::updated_lagrangian;
   /// alpha of the total-Lagrangian solid's hourglass penalty (Ganzenmueller 2015; 0.1 is
   /// TrixiParticles' default). Unused by the updated-Lagrangian solid.
@@ -380,8 +384,9 @@ void store_stress_term(const ViewT& v, std::size_t a, const T (&m)[Dim][Dim], bo
 /// antisymmetric, so linear momentum is still conserved; at a free surface the divergence of a
 /// linear stress field is no longer cut by half (docs/solid.md, the cantilever). Without the
 /// correction (`corrected` false) C = I and A = sigma / rho^2, the paper's form. A particle at
-/// a fluid interface (flag::fluid_interface) keeps that form too: there the fluid's interface
-/// force carries the surface traction, which the corrected divergence would count a second
+/// a fluid interface (flag::fluid_interface) keeps that form too, unless `correct_at_interface`:
+/// there the fluid's interface force carries the surface traction, and a reference pressure in
+/// the solid's stress carries it already, which the corrected divergence would count a second
 /// time (docs/fsi.md).
 template <kernels::Real T, int Dim>
 struct SolidStressTerm {
@@ -391,6 +396,7 @@ struct SolidStressTerm {
   static constexpr const char* name = "solid_stress_term";
   static constexpr Granularity granularity = Granularity::particles;
   bool corrected = true;
+  bool correct_at_interface = false;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
     const auto [first, last] = particle_range(cells, block);
@@ -400,7 +406,8 @@ struct SolidStressTerm {
     for (std::size_t a = first; a < last; ++a) {
       if (phase[a] != std::uint8_t(kernels::Phase::biofilm))
         continue;
-      const bool correct = corrected && !(flags[a] & kernels::flag::fluid_interface);
+      const bool correct =
+          corrected && (correct_at_interface || !(flags[a] & kernels::flag::fluid_interface));
       T sigma[Dim][Dim];
       cauchy_stress(v, a, sigma);
       store_stress_term(v, a, sigma, correct, T(1) / (rho[a] * rho[a]));

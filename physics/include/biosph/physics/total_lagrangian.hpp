@@ -230,8 +230,9 @@ struct ReferenceKinematics : ReferencePairs<T, Dim> {
 };
 
 /// A = J sigma F^-T C0^T / rho_s0^2 of solid particles (sigma = S - P I, in-plane). At particles
-/// with a fluid neighbour C0 is left out, as the updated-Lagrangian solid leaves its
-/// correction out there (SolidStressTerm): the fluid's interface force carries the traction.
+/// with a fluid neighbour C0 is left out unless `correct_at_interface`, as the updated-Lagrangian
+/// solid leaves its correction out there (SolidStressTerm): the fluid's interface force carries
+/// the traction.
 template <kernels::Real T, int Dim>
 struct ReferenceStressTerm {
   using view_type = kernels::View<T, Dim, In<fld::Pressure>, In<fld::Stress>,
@@ -241,6 +242,7 @@ struct ReferenceStressTerm {
   static constexpr Granularity granularity = Granularity::particles;
   double rho0 = 1000;
   bool corrected = true;
+  bool correct_at_interface = false;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
     const auto [first, last] = particle_range(cells, block);
@@ -256,7 +258,8 @@ struct ReferenceStressTerm {
       if (!invert_small<T, Dim>(F.data(), F_inv))
         F_inv = F; // a collapsed particle (|J| <= 1e-3): P = J sigma F^-T is about 0 anyway
       const T J = determinant_small<T, Dim>(F.data());
-      const bool correct = corrected && !(flags[a] & kernels::flag::fluid_interface);
+      const bool correct =
+          corrected && (correct_at_interface || !(flags[a] & kernels::flag::fluid_interface));
       T sigma[Dim][Dim], P[Dim][Dim];
       cauchy_stress(v, a, sigma);
       for (int i = 0; i < Dim; ++i)
