@@ -110,6 +110,7 @@ Setup<T, Dim> make_setup(const io::Case& c) {
   for (int a = 0; a < Dim; ++a)
     m.g[a] = T(c.gravity[a] + c.body_force[a]);
   m.g_ramp = c.ramp_time;
+  m.damping = c.damping;
   if (c.has_fluid && c.has_solid) // a flux drive's pressure gradient pushes on the solid's volume
     m.solid_drive_scale = c.fluid_density / c.solid_density;
   m.skin = T(c.skin * c.dx);

@@ -30,7 +30,7 @@ const std::map<std::string, std::vector<std::string>>& schema() {
         "alpha", "beta", "artificial_stress", "stress_epsilon", "stress_exponent",
         "correct_gradient", "reference_pressure", "interface_divergence", "viscous_coupling",
         "interface_acceleration", "formulation", "hourglass"}},
-      {"forces", {"gravity", "body_force", "ramp_time", "hydrostatic_split"}},
+      {"forces", {"gravity", "body_force", "ramp_time", "damping", "hydrostatic_split"}},
       {"run", {"end_time", "time_step_safety", "skin", "max_steps"}},
       {"output", {"directory", "every", "fields", "monitor_every", "checkpoint_every"}},
   };
@@ -388,6 +388,9 @@ Case parse_case(const std::string& text, const std::string& file,
   num("forces", "ramp_time", c.ramp_time);
   if (c.ramp_time < 0)
     r.fail(get("forces", "ramp_time"), "forces.ramp_time", "must be >= 0 s");
+  num("forces", "damping", c.damping);
+  if (!(c.damping >= 0))
+    r.fail(get("forces", "damping"), "forces.damping", "must be >= 0 [1/s]");
   if (const auto* n = get("forces", "hydrostatic_split"))
     c.hydrostatic_split = r.boolean(*n, "forces.hydrostatic_split");
   // [[geometry]]
@@ -924,6 +927,7 @@ std::string Case::describe() const {
     << "forces.gravity = " << v(gravity) << " m/s^2\n"
     << "forces.body_force = " << v(body_force) << " m/s^2\n"
     << "forces.ramp_time = " << fmt_double(ramp_time) << " s\n"
+    << "forces.damping = " << fmt_double(damping) << " 1/s\n"
     << "forces.hydrostatic_split = " << (hydrostatic_split ? "true" : "false") << "\n"
     << "run.end_time = " << fmt_double(end_time) << " s\n"
     << "run.time_step_safety = " << fmt_double(time_step_safety) << "\n"

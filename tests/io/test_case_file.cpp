@@ -65,6 +65,7 @@ interface_acceleration = false
 gravity = [0.0, -9.81, 0.5]
 body_force = [2e-4, 0.0, 0.0]
 ramp_time = 0.75
+damping = 40.0
 hydrostatic_split = true
 
 [[geometry]]
@@ -242,6 +243,7 @@ TEST_CASE("case file: every documented key is read into its value") {
   CHECK(c.initial_pressure == "hydrostatic");
   CHECK(c.reference_pressure == "none");
   CHECK(c.interface_divergence == "corrected");
+  CHECK(c.damping == 40);
   CHECK_FALSE(c.viscous_coupling);
   CHECK_FALSE(c.interface_acceleration);
   CHECK(c.has_fluid);
@@ -251,6 +253,7 @@ TEST_CASE("case file: every documented key is read into its value") {
   CHECK(b.has_solid);
   CHECK(b.youngs_modulus == doctest::Approx(3.0)); // E = 2 G (1 + nu), G = 1 Pa (Table 1)
   CHECK(b.interface_divergence == "plain");        // the default
+  CHECK(b.damping == 0);
   REQUIRE(b.geometry.size() == 1);
   CHECK(b.geometry[0].type == "half_ellipsoid");
   CHECK(b.geometry[0].anchored);

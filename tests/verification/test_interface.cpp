@@ -471,9 +471,11 @@ struct PlateUnderLoad {
   graph::CoupledModel<double, 2> model;
   GridSpec<double, 2> grid;
 
-  /// `correct_at_interface`: the corrected stress divergence also in the wet rows.
-  explicit PlateUnderLoad(bool water, bool correct_at_interface = false) {
+  /// `correct_at_interface`: the corrected stress divergence also in the wet rows; `damping`:
+  /// zeta [1/s] of the damping acceleration -zeta v (BodyForce).
+  explicit PlateUnderLoad(bool water, bool correct_at_interface = false, double damping = 0) {
     model.solid.correct_at_interface = correct_at_interface;
+    model.damping = damping;
     model.fluid.rho0 = rho_f;
     model.fluid.dynamic_viscosity = 1e-3;
     model.fluid.sound_speed = 50; // > 10 sqrt(g H_w); the solid's c (555 m/s) sets the step
@@ -578,4 +580,23 @@ TEST_CASE("a plate under a water column bends as the same plate under the same l
   CHECK(w_wet / w_dry == doctest::Approx(1.0).epsilon(0.05));
   CHECK(w_corrected / w_dry == doctest::Approx(1.0).epsilon(0.02));
   CHECK(std::abs(w_corrected / w_dry - 1) < std::abs(w_wet / w_dry - 1));
+}
+
+TEST_CASE("a damped plate settles where the undamped one swings about (forces.damping)") {
+  // The damping a = -zeta v leaves the static state alone (v = 0 there): the dry plate of the
+  // test above, damped with zeta = 200/s (the plate's first mode is about 31 Hz, so about a
+  // sixth of critical), settles at the undamped plate's mean, and its swing about it shrinks.
+  // The mean over t = 0.15..0.25 s of the undamped swing is itself a time average, so they
+  // agree to a fraction of a per cent, not to round-off.
+  PlateUnderLoad undamped(false), damped(false, false, 200.0);
+  const double w_undamped = undamped.settle(0.25).first;
+  const double w_damped = damped.settle(0.25).first;
+  const double w_now = damped.deflection(), w_free = undamped.deflection();
+  MESSAGE("dry plate over t = 0.15..0.25 s: undamped "
+          << -w_undamped * 1e3 << " mm, damped " << -w_damped * 1e3 << " mm; at 0.25 s "
+          << -w_free * 1e3 << " and " << -w_now * 1e3 << " mm");
+  CHECK(w_damped / w_undamped == doctest::Approx(1.0).epsilon(0.005));
+  // at the end the damped plate sits on its mean; the undamped one is somewhere in its swing
+  CHECK(std::abs(w_now / w_damped - 1) < 1e-3);
+  CHECK(std::abs(w_now / w_damped - 1) < std::abs(w_free / w_undamped - 1));
 }

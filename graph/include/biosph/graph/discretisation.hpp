@@ -21,6 +21,8 @@ struct Discretisation {
   double g_ramp = 0;      ///< ramp g in over this time [s]
   /// rho_f / rho_s: the share of a flux drive's acceleration a solid takes (BodyForce).
   double solid_drive_scale = 1;
+  /// zeta [1/s] of a damping acceleration -zeta v on fluid and solid (BodyForce); 0 = none.
+  double damping = 0;
   T skin = 0; ///< re-sort distance [m]
   /// The hydrostatic split (physics/hydrostatic_field.hpp): when set, every pressure the sums
   /// carry is p - p_h(x) and the body force is g - (rho_f / rho) g_gravity.
@@ -28,7 +30,7 @@ struct Discretisation {
 
   /// The body force every stage that depends on g, its ramp or the split shares.
   physics::BodyForce<T, Dim> body_force() const {
-    return {g, g_ramp, hydrostatic_split, solid_drive_scale};
+    return {g, g_ramp, hydrostatic_split, solid_drive_scale, T(damping)};
   }
 
   kernels::SmoothingKernel<T, Dim> kernel() const {

@@ -121,6 +121,7 @@ struct Case {
   std::array<double, 3> gravity{};    ///< [m/s^2]
   std::array<double, 3> body_force{}; ///< driving acceleration [m/s^2]
   double ramp_time = 0;               ///< body force ramp [s]
+  double damping = 0; ///< zeta [1/s]: -zeta v on fluid and biofilm (docs/case-file.md)
   /// The sums carry p - rho_f |g| (top - height) and the body force loses the weight that
   /// pressure carries (docs/fsi.md, "The hydrostatic split"); needs gravity and a fluid.
   bool hydrostatic_split = false;

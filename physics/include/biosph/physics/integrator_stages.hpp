@@ -96,10 +96,13 @@ using NutrientUpdate = RateUpdate<T, Dim, fld::Nutrient, fld::NutrientRate>;
 /// Adami, Hu & Adams (2012): g(t) = g 0.5 (sin((-0.5 + t/t_d) pi) + 1) for t < t_d.
 /// Under the hydrostatic split (hydrostatic_field.hpp) the weight the fluid's pressure p_h
 /// carries comes off: a = g - (rho_f / rho) g_gravity, zero for a particle as dense as the fluid.
+/// With `damping` zeta > 0 every free particle also takes -zeta v (v of the half step): a
+/// dynamic relaxation that settles a case under a steady load faster (not in MODEL.md). At rest
+/// v = 0, so the static state is the undamped one; momentum is not conserved while it acts.
 template <kernels::Real T, int Dim>
 struct BodyForce {
-  using view_type =
-      kernels::View<T, Dim, In<fld::Density>, In<fld::PhaseTag>, Out<fld::Acceleration>>;
+  using view_type = kernels::View<T, Dim, In<fld::Density>, In<fld::Velocity>, In<fld::PhaseTag>,
+                                  Out<fld::Acceleration>>;
   static constexpr const char* name = "body_force";
   static constexpr Granularity granularity = Granularity::particles;
   std::array<T, Dim> g{};                     ///< gravity plus a uniform driving force [m/s^2]
@@ -109,6 +112,7 @@ struct BodyForce {
   /// gradient, which pushes on a body's volume, so a solid of density rho_s takes
   /// rho_f / rho_s of the fluid's acceleration (1 when there is no fluid).
   double solid_drive_scale = 1;
+  T damping = 0; ///< zeta [1/s]
 
   /// Fraction of g applied at time t.
   double ramp(double t) const {
@@ -139,6 +143,7 @@ struct BodyForce {
     const T* rho = v.template get<fld::Density>();
     for (int d = 0; d < Dim; ++d) {
       T* a = v.template get<fld::Acceleration>(d);
+      const T* vel = v.template get<fld::Velocity>(d);
       // rho_h g_h; without the split the density is not read (a particle set for the
       // integrator alone may have none).
       const T weight_h = T(reference.density() * reference.gravity()[d]);
@@ -146,7 +151,7 @@ struct BodyForce {
         if (phase[i] == std::uint8_t(kernels::Phase::wall))
           continue;
         const T g_i = phase[i] == std::uint8_t(kernels::Phase::biofilm) ? g_solid[d] : g_fluid[d];
-        a[i] = reference ? g_i - weight_h / rho[i] : g_i;
+        a[i] = (reference ? g_i - weight_h / rho[i] : g_i) - damping * vel[i];
       }
     }
   }
