@@ -597,15 +597,10 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
     if (k.string("biosph_version") != BIOSPH_VERSION)
       refuse("it was written by biosph " + k.string("biosph_version") + ", this is " +
              BIOSPH_VERSION);
-    if (k.string("case") != c.fingerprint()) {
-      // name the first differing line, so the user sees which parameter changed
-      std::istringstream a(k.string("case")), b(c.fingerprint());
-      std::string la, lb;
-      while (std::getline(a, la) && std::getline(b, lb) && la == lb) {
-      }
-      refuse("the case differs (checkpoint: '" + la + "', case: '" + lb +
-             "'); only run.end_time, run.max_steps and output.* may change");
-    }
+    // names the first differing line, so the user sees which parameter changed
+    if (const auto why = c.fingerprint_mismatch(k.string("case")); !why.empty())
+      refuse("the case differs (" + why +
+             "); only run.end_time, run.max_steps and output.* may change");
     if (k.count("particles") != buf.size())
       refuse("it holds " + std::to_string(k.count("particles")) + " particles, the case " +
              std::to_string(buf.size()));

@@ -876,6 +876,37 @@ std::string Case::fingerprint() const {
   return out;
 }
 
+std::string Case::fingerprint_mismatch(const std::string& saved) const {
+  auto lines = [](const std::string& text) {
+    std::vector<std::string> out;
+    std::istringstream in(text);
+    for (std::string line; std::getline(in, line);)
+      out.push_back(line);
+    return out;
+  };
+  auto key = [](const std::string& line) { return line.substr(0, line.find(" = ")); };
+  const auto old_lines = lines(saved);
+  std::set<std::string> old_keys;
+  for (const auto& l : old_lines)
+    old_keys.insert(key(l));
+  std::set<std::string> defaults;
+  for (const auto& l : lines(Case{}.fingerprint()))
+    defaults.insert(l);
+  std::vector<std::string> mine;
+  for (const auto& l : lines(fingerprint()))
+    if (old_keys.count(key(l)) || !defaults.count(l))
+      mine.push_back(l);
+  for (std::size_t i = 0; i < std::max(old_lines.size(), mine.size()); ++i) {
+    const std::string a = i < old_lines.size() ? old_lines[i] : "",
+                      b = i < mine.size() ? mine[i] : "";
+    if (a != b && !b.empty() && !old_keys.count(key(b)))
+      return "case: '" + b + "'; the checkpoint is older than this key, and ran with its default";
+    if (a != b)
+      return "checkpoint: '" + a + "', case: '" + b + "'";
+  }
+  return "";
+}
+
 std::string Case::describe() const {
   std::ostringstream s;
   auto v = [&](const std::array<double, 3>& a) {

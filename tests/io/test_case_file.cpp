@@ -316,6 +316,34 @@ TEST_CASE("case file: each broken file under tests/io/broken is refused with its
   CHECK(files >= 15);
 }
 
+TEST_CASE("case file: a checkpoint's fingerprint without a newer key continues a case that "
+          "leaves that key at its default") {
+  // A checkpoint written before forces.damping existed lacks its line.
+  const auto c = io::parse_case(full_case, "full.toml", {"forces.damping=0"});
+  auto without = [](const std::string& text, const std::string& key) {
+    std::istringstream in(text);
+    std::string out;
+    for (std::string line; std::getline(in, line);)
+      if (line.rfind(key + " = ", 0) != 0)
+        out += line + "\n";
+    return out;
+  };
+  const std::string old = without(c.fingerprint(), "forces.damping");
+  REQUIRE(old != c.fingerprint());
+  CHECK(c.fingerprint_mismatch(c.fingerprint()).empty());
+  CHECK(c.fingerprint_mismatch(old).empty());
+  // the key set away from its default: the older build could not have run this case
+  const auto damped = io::parse_case(full_case, "full.toml", {"forces.damping=5"});
+  CHECK(damped.fingerprint_mismatch(old).find("case: 'forces.damping = 5 1/s'") !=
+        std::string::npos);
+  // a changed value, and a key the checkpoint has that the case lacks, are named
+  const auto thicker = io::parse_case(full_case, "full.toml", {"fluid.viscosity=4e-3"});
+  CHECK(thicker.fingerprint_mismatch(c.fingerprint()).find("case: 'fluid.viscosity = 0.004") !=
+        std::string::npos);
+  CHECK(c.fingerprint_mismatch(c.fingerprint() + "solid.glue = true\n").find("solid.glue") !=
+        std::string::npos);
+}
+
 TEST_CASE("case file: --set overrides are applied before validation, and checked") {
   const auto c = io::parse_case(full_case, "full.toml",
                                 {"fluid.viscosity=4e-3", "case.name=tank", "run.max_steps=7",

@@ -146,6 +146,11 @@ struct Case {
   /// describe() without what a restart may change (run.end_time, run.max_steps, output.*):
   /// a checkpoint continues only a case with the same fingerprint.
   std::string fingerprint() const;
+  /// Whether a checkpoint whose fingerprint is `saved` may continue this case: "" if so, else
+  /// the first differing lines, as "checkpoint: '...', case: '...'". A key this build knows
+  /// and `saved` lacks (a parameter added since the checkpoint was written) is passed over
+  /// when this case leaves it at its default, the behaviour the older build had.
+  std::string fingerprint_mismatch(const std::string& saved) const;
 };
 
 /// Reads and validates a case file. `overrides` are "key=value" strings (the command line's
