@@ -134,6 +134,7 @@ Setup<T, Dim> make_setup(const io::Case& c) {
                              ? physics::SolidFormulation::total_lagrangian
                              : physics::SolidFormulation::updated_lagrangian;
   sm.solid.hourglass = c.hourglass;
+  sm.solid.h_over_dx = c.solid_h_over_dx;
   // one discretisation for both models
   static_cast<graph::Discretisation<T, Dim>&>(sm) =
       static_cast<const graph::Discretisation<T, Dim>&>(m);

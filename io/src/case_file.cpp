@@ -29,7 +29,7 @@ const std::map<std::string, std::vector<std::string>>& schema() {
        {"density", "youngs_modulus", "shear_modulus", "poisson_ratio", "max_poisson_ratio", "plane",
         "alpha", "beta", "artificial_stress", "stress_epsilon", "stress_exponent",
         "correct_gradient", "reference_pressure", "interface_divergence", "viscous_coupling",
-        "interface_acceleration", "formulation", "hourglass"}},
+        "interface_acceleration", "formulation", "hourglass", "h_over_dx"}},
       {"forces", {"gravity", "body_force", "ramp_time", "damping", "hydrostatic_split"}},
       {"run", {"end_time", "time_step_safety", "skin", "max_steps"}},
       {"output", {"directory", "every", "fields", "monitor_every", "checkpoint_every"}},
@@ -593,6 +593,17 @@ Case parse_case(const std::string& text, const std::string& file,
   num("solid", "hourglass", c.hourglass);
   if (!(c.hourglass >= 0))
     r.fail(get("solid", "hourglass"), "solid.hourglass", "must be >= 0");
+  if (const auto* n = get("solid", "h_over_dx")) {
+    c.solid_h_over_dx = r.number(*n, "solid.h_over_dx");
+    if (!(c.solid_h_over_dx >= 1 && c.solid_h_over_dx <= 3))
+      r.fail(n, "solid.h_over_dx",
+             "must lie in [1, 3] (MODEL.md sec. 2), got " + fmt_double(c.solid_h_over_dx));
+    else if (c.formulation != "total_lagrangian")
+      r.fail(n, "solid.h_over_dx",
+             "only the total-Lagrangian solid takes its own smoothing length (set "
+             "solid.formulation = \"total_lagrangian\"): the updated-Lagrangian one sums over "
+             "the cell list at resolution.h_over_dx");
+  }
   if (const auto* n = get("solid", "stress_exponent")) {
     const auto e = r.integer(*n, "solid.stress_exponent");
     if (e < 1 || e > 12)
@@ -951,6 +962,8 @@ std::string Case::describe() const {
     << "solid.correct_gradient = " << (correct_gradient ? "true" : "false") << "\n"
     << "solid.formulation = \"" << formulation << "\"\n"
     << "solid.hourglass = " << fmt_double(hourglass) << "\n"
+    << "solid.h_over_dx = " << fmt_double(solid_h_over_dx)
+    << (solid_h_over_dx == 0 ? " (the resolution's)" : "") << "\n"
     << "solid.reference_pressure = \"" << reference_pressure << "\"\n"
     << "solid.interface_divergence = \"" << interface_divergence << "\"\n"
     << "solid.viscous_coupling = " << (viscous_coupling ? "true" : "false") << "\n"

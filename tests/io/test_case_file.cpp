@@ -56,6 +56,7 @@ stress_exponent = 3
 correct_gradient = false
 formulation = "total_lagrangian"
 hourglass = 0.05
+h_over_dx = 1.2
 reference_pressure = "none"
 interface_divergence = "corrected"
 viscous_coupling = false
@@ -240,6 +241,7 @@ TEST_CASE("case file: every documented key is read into its value") {
   CHECK_FALSE(c.correct_gradient);
   CHECK(c.formulation == "total_lagrangian");
   CHECK(c.hourglass == 0.05);
+  CHECK(c.solid_h_over_dx == 1.2);
   CHECK(c.initial_pressure == "hydrostatic");
   CHECK(c.reference_pressure == "none");
   CHECK(c.interface_divergence == "corrected");

@@ -80,45 +80,57 @@ struct Box {
 
 } // namespace
 
+// Also with a total-Lagrangian solid on its own, shorter smoothing length (solid.h_over_dx):
+// its sums are its own, the interface keeps the fluid's kernel, and the shared step follows
+// the shorter h.
 TEST_CASE("fluid-solid box: the force on the solid is minus the force on the fluid, and total "
           "momentum is conserved to round-off") {
-  Box box(true);
-  auto& buf = box.buf;
-  CellList<double, 2> cells(box.grid);
-  graph::VelocityVerlet<double, 2> vv(buf, cells, box.model.integrator_settings());
-  box.model.install(vv, box.grid);
-  vv.initialise();
+  for (const double own_h : {0.0, 1.2}) {
+    CAPTURE(own_h);
+    Box box(true);
+    if (own_h > 0) {
+      box.model.solid.formulation = physics::SolidFormulation::total_lagrangian;
+      box.model.solid.h_over_dx = own_h;
+    }
+    const double h = box.model.time_step_rule().h;
+    CHECK(h == doctest::Approx((own_h > 0 ? own_h : box.model.h_over_dx) * box.model.dx));
+    auto& buf = box.buf;
+    CellList<double, 2> cells(box.grid);
+    graph::VelocityVerlet<double, 2> vv(buf, cells, box.model.integrator_settings());
+    box.model.install(vv, box.grid);
+    vv.initialise();
 
-  // a^0 without gravity: fluid-fluid and solid-solid pair forces cancel within each phase, so
-  // what is left of each phase's total force is the interface force.
-  for (int d = 0; d < 2; ++d) {
-    auto force = [&](Phase p) {
-      return sum_over(buf, p, [&](std::size_t i) {
-        return buf.span<field::Mass>()[i] * buf.span<field::Acceleration>(d)[i];
-      });
-    };
-    auto magnitude = [&](Phase p) {
-      return sum_over(buf, p, [&](std::size_t i) {
-        return buf.span<field::Mass>()[i] * std::abs(buf.span<field::Acceleration>(d)[i]);
-      });
-    };
-    const double on_fluid = force(Phase::fluid), on_solid = force(Phase::biofilm);
-    MESSAGE("axis " << d << ": force on solid " << on_solid << " N/m, on fluid " << on_fluid
-                    << ", sum m|a| " << magnitude(Phase::fluid) + magnitude(Phase::biofilm));
-    CHECK(std::abs(on_solid) > 1e-3 * magnitude(Phase::biofilm)); // there is a force to balance
-    CHECK(std::abs(on_solid + on_fluid) <
-          1e-12 * (magnitude(Phase::fluid) + magnitude(Phase::biofilm)));
-  }
+    // a^0 without gravity: fluid-fluid and solid-solid pair forces cancel within each phase,
+    // so what is left of each phase's total force is the interface force.
+    for (int d = 0; d < 2; ++d) {
+      auto force = [&](Phase p) {
+        return sum_over(buf, p, [&](std::size_t i) {
+          return buf.span<field::Mass>()[i] * buf.span<field::Acceleration>(d)[i];
+        });
+      };
+      auto magnitude = [&](Phase p) {
+        return sum_over(buf, p, [&](std::size_t i) {
+          return buf.span<field::Mass>()[i] * std::abs(buf.span<field::Acceleration>(d)[i]);
+        });
+      };
+      const double on_fluid = force(Phase::fluid), on_solid = force(Phase::biofilm);
+      MESSAGE("axis " << d << ": force on solid " << on_solid << " N/m, on fluid " << on_fluid
+                      << ", sum m|a| " << magnitude(Phase::fluid) + magnitude(Phase::biofilm));
+      CHECK(std::abs(on_solid) > 1e-3 * magnitude(Phase::biofilm)); // a force to balance
+      CHECK(std::abs(on_solid + on_fluid) <
+            1e-12 * (magnitude(Phase::fluid) + magnitude(Phase::biofilm)));
+    }
 
-  const double p0[2] = {box.momentum(0), box.momentum(1)}, scale = box.momentum_scale();
-  const double dt = 0.5 * vv.suggest_dt(box.model.time_step_rule());
-  for (int k = 0; k < 200; ++k)
-    vv.step(dt);
-  CHECK(vv.rebuilds() > 1);
-  for (int d = 0; d < 2; ++d) {
-    MESSAGE("momentum drift, axis " << d << ": " << (box.momentum(d) - p0[d]) / scale
-                                    << " of sum m|v|");
-    CHECK(std::abs(box.momentum(d) - p0[d]) < 1e-12 * scale);
+    const double p0[2] = {box.momentum(0), box.momentum(1)}, scale = box.momentum_scale();
+    const double dt = 0.5 * vv.suggest_dt(box.model.time_step_rule());
+    for (int k = 0; k < 200; ++k)
+      vv.step(dt);
+    CHECK(vv.rebuilds() > 1);
+    for (int d = 0; d < 2; ++d) {
+      MESSAGE("momentum drift, axis " << d << ": " << (box.momentum(d) - p0[d]) / scale
+                                      << " of sum m|v|");
+      CHECK(std::abs(box.momentum(d) - p0[d]) < 1e-12 * scale);
+    }
   }
 }
 

@@ -34,27 +34,37 @@ struct CantileverResult {
   std::uint64_t steps = 0;
 };
 
+struct Cantilever {
+  int across = 8;    ///< particles across H
+  double v_f = 0.01; ///< tip speed over c0 of the initial mode
+  bool artificial_stress = true;
+  double periods = 2.3; ///< analytic periods to run
+  bool correct_gradient = true;
+  double h_over_dx = kernels::default_h_over_dx;
+  double stress_epsilon = 0.3;
+  physics::SolidFormulation formulation = physics::SolidFormulation::updated_lagrangian;
+  double solid_h_over_dx = 0; ///< SolidParams::h_over_dx (total-Lagrangian only)
+};
+
 // Gray, Monaghan & Swift (2001): L = 0.2, H = 0.02, rho = 1000, E = 2e6, nu = 0.3975, clamped
 // at x = 0 by three prescribed columns (x in [-3 dx, 0)), first bending mode kL = 1.875, plane
-// strain, alpha = beta = 1 as in the original. Runs `periods` analytic periods.
-CantileverResult run_cantilever(
-    int across, double v_f, bool artificial_stress, double periods, bool correct_gradient = true,
-    double h_over_dx = kernels::default_h_over_dx, double stress_epsilon = 0.3,
-    physics::SolidFormulation formulation = physics::SolidFormulation::updated_lagrangian) {
+// strain, alpha = beta = 1 as in the original.
+CantileverResult run_cantilever(const Cantilever& c) {
   const double L = 0.2, H = 0.02, rho = 1000, E = 2e6, nu = 0.3975, kL = 1.875;
-  const double dx = H / across;
+  const double dx = H / c.across, v_f = c.v_f;
   graph::SolidModel<double, 2> m;
   m.solid.rho0 = rho;
   m.solid.youngs_modulus = E;
   m.solid.poisson_ratio = nu;
   m.solid.alpha = 1;
   m.solid.beta = 1;
-  m.solid.artificial_stress = artificial_stress;
-  m.solid.stress_epsilon = stress_epsilon;
-  m.solid.correct_gradient = correct_gradient;
-  m.solid.formulation = formulation;
+  m.solid.artificial_stress = c.artificial_stress;
+  m.solid.stress_epsilon = c.stress_epsilon;
+  m.solid.correct_gradient = c.correct_gradient;
+  m.solid.formulation = c.formulation;
+  m.solid.h_over_dx = c.solid_h_over_dx;
   m.dx = dx;
-  m.h_over_dx = h_over_dx;
+  m.h_over_dx = c.h_over_dx;
   m.skin = 0.1 * dx;
   const double c0 = m.solid.sound_speed(2);
   const double k = kL / L;
@@ -102,7 +112,7 @@ CantileverResult run_cantilever(
   double prev = 0, t_prev = 0;
   std::vector<double> crossings; // times the tip crosses y0 downwards
   const double dt = physics::stable_time_step(rule, v_f * c0, 0);
-  while (vv.time() < periods * r.analytic) {
+  while (vv.time() < c.periods * r.analytic) {
     vv.step(dt);
     const double y = tip_y() - y0;
     r.amplitude = std::max(r.amplitude, std::abs(y));
@@ -130,7 +140,7 @@ CantileverResult run_cantilever(
 // is 13 % long; the 5 % check runs at 24 across (below; docs/solid.md has the convergence).
 TEST_CASE("oscillating cantilever plate (Gray et al. 2001), 8 across: oscillates over five "
           "periods without fracture or clumping") {
-  const auto r = run_cantilever(8, 0.01, true, 5.0);
+  const auto r = run_cantilever({.periods = 5.0});
   MESSAGE("cantilever, 8 across: " << r.particles << " particles, " << r.steps << " steps; period "
                                    << r.period << " s against " << r.analytic << " s ("
                                    << 100 * (r.period / r.analytic - 1) << " %), tip amplitude "
@@ -148,10 +158,12 @@ TEST_CASE("oscillating cantilever plate (Gray et al. 2001), 8 across: oscillates
 // (measured: 0.95 dx).
 TEST_CASE("cantilever at V_f = 0.05: without artificial stress particles clump (the tensile "
           "instability), with it or with the total-Lagrangian sums they do not") {
-  const auto off = run_cantilever(8, 0.05, false, 2.3);
-  const auto on = run_cantilever(8, 0.05, true, 2.3);
-  const auto reference = run_cantilever(8, 0.05, false, 2.3, true, kernels::default_h_over_dx, 0.3,
-                                        physics::SolidFormulation::total_lagrangian);
+  const auto off = run_cantilever({.v_f = 0.05, .artificial_stress = false});
+  const auto on = run_cantilever({.v_f = 0.05});
+  const auto reference =
+      run_cantilever({.v_f = 0.05,
+                      .artificial_stress = false,
+                      .formulation = physics::SolidFormulation::total_lagrangian});
   MESSAGE("V_f = 0.05, 8 across: closest pair "
           << off.closest_pair << " dx without, " << on.closest_pair
           << " dx with artificial stress, " << reference.closest_pair
@@ -166,7 +178,7 @@ TEST_CASE("cantilever at V_f = 0.05: without artificial stress particles clump (
 // (+4.1 % at 32 across). At the default h = 1.5 dx the period levels off near +6 %
 // (docs/solid.md has the convergence and why).
 TEST_CASE("cantilever period within 5 % of the thin-plate value: 24 across, h = 1.2 dx") {
-  const auto r = run_cantilever(24, 0.01, true, 2.3, true, 1.2);
+  const auto r = run_cantilever({.across = 24, .h_over_dx = 1.2});
   MESSAGE("cantilever, 24 across, h = 1.2 dx: "
           << r.particles << " particles, " << r.steps << " steps; period " << r.period
           << " s against " << r.analytic << " s (" << 100 * (r.period / r.analytic - 1)
@@ -178,14 +190,44 @@ TEST_CASE("cantilever period within 5 % of the thin-plate value: 24 across, h = 
 // The same 5 % check with the total-Lagrangian sums at the default h = 1.5 dx: measured +4.0 %
 // at 16 across (+6.1 % at 12; docs/solid.md, "Total-Lagrangian solid"), closest pair 0.97 dx.
 TEST_CASE("total-Lagrangian cantilever period within 5 % of the thin-plate value: 16 across") {
-  const auto r = run_cantilever(16, 0.01, false, 2.3, true, kernels::default_h_over_dx, 0.3,
-                                physics::SolidFormulation::total_lagrangian);
+  const auto r = run_cantilever({.across = 16,
+                                 .artificial_stress = false,
+                                 .formulation = physics::SolidFormulation::total_lagrangian});
   MESSAGE("total-Lagrangian cantilever, 16 across: "
           << r.particles << " particles, " << r.steps << " steps; period " << r.period
           << " s against " << r.analytic << " s (" << 100 * (r.period / r.analytic - 1)
           << " %), closest pair " << r.closest_pair << " dx");
   CHECK(r.period == doctest::Approx(r.analytic).epsilon(0.05));
   CHECK(r.closest_pair > 0.8);
+}
+
+// The total-Lagrangian solid's own smoothing length (solid.h_over_dx): its sums run over a
+// list of their own, so the solid with h = 1.2 dx under a resolution of h = 1.5 dx is the solid
+// at h = 1.2 dx to the bit (the sums run in id order, whatever the cell list's cutoff). A
+// shorter h bends a thin plate closer to the continuum (docs/solid.md, "Smoothing length and
+// bending"): measured period +12.0 % at h = 1.5 dx, +8.0 % at 1.2 dx, 8 across.
+TEST_CASE("total-Lagrangian solid with its own smoothing length: the same solid as at that "
+          "resolution h, and a cantilever period closer to the thin-plate value") {
+  const Cantilever base{.artificial_stress = false,
+                        .periods = 1.7, // two downward crossings of the rest position
+                        .formulation = physics::SolidFormulation::total_lagrangian};
+  auto with = [&](double h_over_dx, double solid_h_over_dx) {
+    Cantilever c = base;
+    c.h_over_dx = h_over_dx;
+    c.solid_h_over_dx = solid_h_over_dx;
+    return run_cantilever(c);
+  };
+  const auto shared = with(1.5, 0), own = with(1.5, 1.2), short_h = with(1.2, 0);
+  auto error = [](const CantileverResult& r) { return r.period / r.analytic - 1; };
+  MESSAGE("total-Lagrangian cantilever, 8 across: period "
+          << 100 * error(shared) << " % at h = 1.5 dx, " << 100 * error(own)
+          << " % with the solid's own 1.2 dx");
+  CHECK(own.steps == short_h.steps);
+  CHECK(own.period == short_h.period);
+  CHECK(own.amplitude == short_h.amplitude);
+  CHECK(own.closest_pair == short_h.closest_pair);
+  CHECK(own.steps > shared.steps); // the solid's step follows its own h
+  CHECK(std::abs(error(own)) < std::abs(error(shared)));
 }
 
 // Knobs: ACROSS (particles across H, default 8), VF (V_f, default 0.01), NOAS=1 (artificial
@@ -199,8 +241,13 @@ TEST_CASE("resolution study: cantilever (run by hand: --no-skip)" * doctest::ski
   const double eps = std::getenv("EPS") ? std::atof(std::getenv("EPS")) : 0.3;
   const auto formulation = std::getenv("TL") ? physics::SolidFormulation::total_lagrangian
                                              : physics::SolidFormulation::updated_lagrangian;
-  const auto r = run_cantilever(across, v_f, !std::getenv("NOAS"), 2.3, !std::getenv("PLAIN"),
-                                h_over_dx, eps, formulation);
+  const auto r = run_cantilever({.across = across,
+                                 .v_f = v_f,
+                                 .artificial_stress = !std::getenv("NOAS"),
+                                 .correct_gradient = !std::getenv("PLAIN"),
+                                 .h_over_dx = h_over_dx,
+                                 .stress_epsilon = eps,
+                                 .formulation = formulation});
   MESSAGE("cantilever, " << across << " across: period " << r.period << " s against " << r.analytic
                          << " s (" << 100 * (r.period / r.analytic - 1) << " %), amplitude "
                          << r.amplitude << ", closest pair " << r.closest_pair << " dx");

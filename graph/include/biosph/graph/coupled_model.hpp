@@ -44,11 +44,14 @@ struct CoupledModel : Discretisation<T, Dim> {
     return solid_model().integrator_settings();
   }
 
-  /// Eq. 40 with the faster of the two wave speeds and the fluid's viscosity: the smaller of
-  /// the fluid's and the solid's steps.
+  /// Eq. 40 with the faster of the two wave speeds, the shorter of the two smoothing lengths
+  /// (a total-Lagrangian solid may have its own) and the fluid's viscosity: no larger than the
+  /// fluid's or the solid's step.
   physics::TimeStepRule time_step_rule(double safety = 1.0) const {
     auto r = fluid_model().time_step_rule(safety);
-    r.sound_speed = std::max(r.sound_speed, solid_model().time_step_rule(safety).sound_speed);
+    const auto s = solid_model().time_step_rule(safety);
+    r.sound_speed = std::max(r.sound_speed, s.sound_speed);
+    r.h = std::min(r.h, s.h);
     return r;
   }
 

@@ -40,10 +40,19 @@ struct SolidModel : Discretisation<T, Dim> {
     return s;
   }
 
-  /// Eq. 40 with the solid's compressional wave speed (sec. 6).
+  /// The kernel of the solid's own sums: the resolution's, or the total-Lagrangian solid's own
+  /// smoothing length (SolidParams::h_over_dx).
+  kernels::SmoothingKernel<T, Dim> solid_kernel() const {
+    if (!(solid.h_over_dx > 0))
+      return this->kernel();
+    return kernels::SmoothingKernel<T, Dim>::from_spacing(this->dx, T(solid.h_over_dx),
+                                                          this->kernel_shape);
+  }
+
+  /// Eq. 40 with the solid's compressional wave speed (sec. 6) and its own smoothing length.
   physics::TimeStepRule time_step_rule(double safety = 1.0) const {
     physics::TimeStepRule r;
-    r.h = double(this->kernel().h());
+    r.h = double(solid_kernel().h());
     r.sound_speed = solid.p_wave_speed(Dim);
     r.safety = safety;
     return r;
@@ -57,7 +66,7 @@ struct SolidModel : Discretisation<T, Dim> {
     const auto w = this->kernel();
     const auto body_force = this->body_force();
     const bool reference = solid.formulation == physics::SolidFormulation::total_lagrangian;
-    physics::ReferenceSetting<T, Dim> ref{w, solid};
+    physics::ReferenceSetting<T, Dim> ref{solid_kernel(), solid};
     for (int d = 0; d < Dim; ++d)
       ref.period[d] = domain.periodic[d] ? domain.upper[d] - domain.lower[d] : T(0);
     if (reference)

@@ -108,6 +108,8 @@ struct Case {
   /// hourglass penalty of coefficient `hourglass`; docs/solid.md)
   std::string formulation = "updated_lagrangian";
   double hourglass = 0.1;
+  /// the total-Lagrangian solid's own h / dx; 0: resolution.h_over_dx (docs/solid.md)
+  double solid_h_over_dx = 0;
   /// "hydrostatic": each solid particle starts pre-stressed with the fluid's hydrostatic
   /// pressure at its position (MODEL.md sec. 6); "none": p_ref = 0.
   std::string reference_pressure = "hydrostatic";

@@ -77,6 +77,10 @@ struct SolidParams {
   /// alpha of the total-Lagrangian solid's hourglass penalty (Ganzenmueller 2015; 0.1 is
   /// TrixiParticles' default). Unused by the updated-Lagrangian solid.
   double hourglass = 0.1;
+  /// The total-Lagrangian solid's own smoothing length over spacing (0: the resolution's). Its
+  /// sums run over a list of their own, so they need not share the fluid's h: a shorter one
+  /// bends a thin plate closer to the continuum (docs/solid.md, "Smoothing length and bending").
+  double h_over_dx = 0;
 
   /// (E, nu) from a shear modulus G and nu: E = 2 G (1 + nu).
   static SolidParams from_shear_modulus(double G, double nu, double rho0) {
@@ -139,6 +143,12 @@ struct SolidParams {
       bad("artificial stress needs e >= 0 and n >= 1");
     if (!(hourglass >= 0) || !std::isfinite(hourglass))
       bad("hourglass coefficient must be >= 0, got " + std::to_string(hourglass));
+    if (h_over_dx != 0 && !(h_over_dx >= 1 && h_over_dx <= 3))
+      bad("own h / dx must be 0 (the resolution's) or lie in [1, 3], got " +
+          std::to_string(h_over_dx));
+    if (h_over_dx != 0 && formulation != SolidFormulation::total_lagrangian)
+      bad("an own smoothing length needs the total-Lagrangian solid: the updated-Lagrangian one "
+          "sums over the cell list at the resolution's h");
   }
 };
 
