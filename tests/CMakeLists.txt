@@ -48,6 +48,11 @@ add_test(NAME tools.resolution_study
     --biosph $<TARGET_FILE:biosph> --root ${PROJECT_SOURCE_DIR}
     --work ${CMAKE_CURRENT_BINARY_DIR}/study-check)
 set_tests_properties(tools.resolution_study PROPERTIES LABELS tools TIMEOUT 600)
+add_test(NAME tools.plate_continuum
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_plate_continuum.py
+    --biosph $<TARGET_FILE:biosph> --root ${PROJECT_SOURCE_DIR}
+    --work ${CMAKE_CURRENT_BINARY_DIR}/plate-continuum-check)
+set_tests_properties(tools.plate_continuum PROPERTIES LABELS tools TIMEOUT 600)
 
 # The installed package, consumed by a separate CMake project (tests/install).
 add_test(NAME install.consumer
