@@ -58,8 +58,11 @@ int check(const std::string& file, const std::vector<std::string>& sets) {
   const auto c = biosph::io::load_case(file, sets);
   const auto e = biosph::tools::estimate_case(c);
   std::cout << "# " << file << ": valid\n# resolved parameters (defaults included)\n"
-            << c.describe() << "# particles: " << e.fluid << " fluid, " << e.biofilm << " biofilm, "
-            << e.walls << " wall, " << e.fluid + e.biofilm + e.walls << " in all\n"
+            << c.describe();
+  for (const auto& n : c.notes)
+    std::cout << "# note: " << n << "\n";
+  std::cout << "# particles: " << e.fluid << " fluid, " << e.biofilm << " biofilm, " << e.walls
+            << " wall, " << e.fluid + e.biofilm + e.walls << " in all\n"
             << "# "
             << (c.has_fluid && c.has_solid ? "largest wave speed (fluid c0, solid P-wave)"
                 : c.has_solid              ? "P-wave speed of the solid"

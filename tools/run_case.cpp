@@ -488,6 +488,9 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
   const auto rule = s.time_step_rule(c.time_step_safety);
   // what the hydrostatic split takes off the stored pressures now, given back in the output
   auto reference = [&] { return s.model.body_force().reference(vv.time()); };
+  if (opt.progress)
+    for (const auto& n : c.notes)
+      *opt.progress << "note: " << n << "\n";
   if (opt.progress && s.has_solid) {
     for (const auto& w : s.solid.solid.warnings(Dim))
       *opt.progress << "warning: " << w << "\n";

@@ -90,6 +90,36 @@ std::string fmt_double(double v) {
   return s.str();
 }
 
+// Every particle of a case sits on one lattice, at (k + 1/2) dx from the origin, so each
+// geometry face goes to the nearest multiple of dx: it moves by at most dx/2, the particles
+// stay inside the box as written, and two entries that share a face meet without seam or
+// overlap at any dx. Filled from its own lower face instead, a 0.03 m clamp at dx = 0.05/24
+// gets 14 columns and leaves 1.4 dx to the plate beside it (docs/case-file.md, "The lattice").
+void snap_to_lattice(GeometryItem& g, std::size_t index, int dim, double dx,
+                     std::vector<std::string>& notes) {
+  const std::string what = "geometry[" + std::to_string(index) + "]" +
+                           (g.name.empty() ? std::string() : " \"" + g.name + "\"");
+  auto snap = [&](double& x, const std::string& which) {
+    const double to = dx * std::round(x / dx);
+    if (std::abs(to - x) > 1e-9 * dx)
+      notes.push_back(what + ": " + which + " " + fmt_double(x) + " m is " + fmt_double(x / dx) +
+                      " dx from the origin; it goes to the lattice face " + fmt_double(to) +
+                      " m (docs/case-file.md, \"The lattice\")");
+    x = to;
+  };
+  static constexpr const char* axis_name[] = {"x", "y", "z"};
+  for (int a = 0; a < dim; ++a) {
+    if (g.type == "half_ellipsoid") {
+      snap(g.centre[a], std::string("centre's ") + axis_name[a]);
+      g.lower[a] = g.centre[a] - (a == g.axis ? 0 : g.semi_axes[a]);
+      g.upper[a] = g.centre[a] + g.semi_axes[a];
+    } else {
+      snap(g.lower[a], std::string("face ") + axis_name[a] + "-");
+      snap(g.upper[a], std::string("face ") + axis_name[a] + "+");
+    }
+  }
+}
+
 class Reader {
  public:
   Reader(std::string file)
@@ -511,6 +541,14 @@ Case parse_case(const std::string& text, const std::string& file,
                        "]: widen the domain or use fewer layers");
         }
       }
+      if (item.type != "half_ellipsoid")
+        for (int a = 0; a < dim; ++a)
+          if (std::round(item.upper[a] / c.dx) <= std::round(item.lower[a] / c.dx))
+            r.fail(field("upper"), at,
+                   "holds no lattice point (k + 1/2) dx on axis " + std::to_string(a) + " ([" +
+                       fmt_double(item.lower[a]) + ", " + fmt_double(item.upper[a]) +
+                       "] with dx = " + fmt_double(c.dx) + "): it would make no particles");
+      snap_to_lattice(item, i, dim, c.dx, c.notes);
       c.geometry.push_back(item);
     }
   }

@@ -346,6 +346,64 @@ TEST_CASE("case file: a checkpoint's fingerprint without a newer key continues a
         std::string::npos);
 }
 
+TEST_CASE("case file: geometry faces go to the nearest lattice face, and the moves are noted") {
+  // the plate case's left clamp, 0.03 m wide, at dx = 0.05 / 24: 14.4 spacings
+  const std::string text = R"(
+[case]
+dimension = 2
+[domain]
+lower = [-0.1, -0.3]
+upper = [1.1, 0.1]
+[resolution]
+dx = 0.01
+[solid]
+density = 2700.0
+youngs_modulus = 1.0e9
+poisson_ratio = 0.3
+[[geometry]]
+name = "plate"
+type = "box"
+phase = "biofilm"
+lower = [0.0, -0.05]
+upper = [1.0, 0.0]
+[[geometry]]
+name = "clamp_left"
+type = "box"
+phase = "biofilm"
+anchored = true
+lower = [-0.03, -0.05]
+upper = [0.0, 0.0]
+[[geometry]]
+type = "half_ellipsoid"
+phase = "biofilm"
+centre = [0.5011, 0.0]
+semi_axes = [0.02, 0.02]
+[run]
+end_time = 0.1
+)";
+  const auto c = io::parse_case(text, "plate.toml", {"resolution.dx=0.0020833333333333333"});
+  CHECK(c.dx == doctest::Approx(0.05 / 24).epsilon(1e-15));
+  const auto& clamp = c.geometry[1];
+  CHECK(clamp.lower[0] == doctest::Approx(-14 * c.dx).epsilon(1e-14)); // 14.4 dx -> 14
+  CHECK(clamp.upper[0] == 0.0);                                        // shared with the plate
+  CHECK(c.geometry[0].lower[0] == 0.0);
+  CHECK(c.geometry[0].lower[1] == doctest::Approx(-0.05).epsilon(1e-14)); // -24 dx: unmoved
+  CHECK(c.geometry[0].upper[0] == doctest::Approx(1.0).epsilon(1e-14));   // 480 dx: unmoved
+  const auto& dome = c.geometry[2];
+  CHECK(dome.centre[0] == doctest::Approx(241 * c.dx).epsilon(1e-14)); // 240.53 dx -> 241
+  CHECK(dome.lower[0] == doctest::Approx(241 * c.dx - 0.02).epsilon(1e-14));
+  // the moved faces, and only those, are noted: the clamp's x- face and the dome's centre
+  REQUIRE(c.notes.size() == 2);
+  CHECK(c.notes[0].find("geometry[1] \"clamp_left\": face x- -0.03 m is -14.4 dx") !=
+        std::string::npos);
+  CHECK(c.notes[1].find("geometry[2]: centre's x 0.5011 m") != std::string::npos);
+  // at dx = 0.01 the plate and clamp are on the lattice already: only the dome moves
+  const auto coarse = io::parse_case(text, "plate.toml");
+  REQUIRE(coarse.notes.size() == 1);
+  CHECK(coarse.notes[0].find("geometry[2]: centre's x 0.5011 m is 50.11 dx") != std::string::npos);
+  CHECK(coarse.geometry[1].lower[0] == -0.03);
+}
+
 TEST_CASE("case file: --set overrides are applied before validation, and checked") {
   const auto c = io::parse_case(full_case, "full.toml",
                                 {"fluid.viscosity=4e-3", "case.name=tank", "run.max_steps=7",

@@ -98,6 +98,24 @@ def main():
     check(r.returncode == 0 and "walls do not act" not in r.stderr,
           "the anchored block of example 3.1 is not warned about")
 
+    # geometry faces go to the lattice: at 24 across the plate's 0.03 m clamp is 14.4 dx wide;
+    # filled from its own lower face it left 1.4 dx to the plate. Now the row runs at dx across
+    # both joints, and the run says which faces it moved
+    plate = os.path.join(a.root, "tools/cases/plate_dry_twin.toml")
+    out_plate = os.path.join(a.work, "plate_24")
+    dx = 0.05 / 24
+    r = run([exe, "run", plate, "--out", out_plate, "--set", f"resolution.dx={dx!r}",
+             "--set", "run.max_steps=1"])
+    check(r.returncode == 0 and 'note: geometry[1] "clamp_left": face x- -0.03 m is -14.4 dx'
+          in r.stderr, "a face moved to the lattice is named: " + r.stderr.strip()[:200])
+    with h5py.File(sorted(glob.glob(os.path.join(out_plate, "snapshots/*.h5")))[0], "r") as f:
+        x = f["snapshot"]["position"][()]
+    row = np.sort(x[np.abs(x[:, 1] - x[:, 1].min()) < 0.1 * dx, 0])
+    gaps = np.diff(row) / dx
+    check(len(row) == 480 + 2 * 14 and np.allclose(gaps, 1, rtol=0, atol=1e-9),
+          f"clamps and plate tile the bottom row at dx ({len(row)} particles, spacings "
+          f"{gaps.min():.3f}-{gaps.max():.3f} dx)")
+
     # a short coupled run (example 3.1, coarse) writes the tip displacement into the monitor
     out31 = os.path.join(a.work, "example_3_1")
     r = run([exe, "run", example, "--out", out31, "--set", "resolution.dx=6e-6",

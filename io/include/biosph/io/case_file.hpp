@@ -128,7 +128,10 @@ struct Case {
   /// pressure carries (docs/fsi.md, "The hydrostatic split"); needs gravity and a fluid.
   bool hydrostatic_split = false;
 
+  /// Geometry faces (box and wall faces, dome centres) on multiples of dx: loading moves each
+  /// to the nearest one (docs/case-file.md, "The lattice"), and `notes` says which moved.
   std::vector<GeometryItem> geometry;
+  std::vector<std::string> notes; ///< what loading changed in the file's values, for the user
   std::vector<Probe> probes;
   std::vector<RunPhase> phases;
 

@@ -29,7 +29,8 @@ class ParticleSet {
 
   /// Lattice particles at lower + (i + 1/2) dx inside [lower, upper), of density rho and mass
   /// rho dx^Dim, with velocity v and field::Flags bits `flags` (e.g. flag::prescribed for a
-  /// clamped root).
+  /// clamped root). Boxes whose faces are multiples of dx share one lattice and tile without
+  /// seam (the case loader puts faces there: docs/case-file.md, "The lattice").
   void add_box(const Vec& lower, const Vec& upper, T dx, kernels::Phase phase, T rho,
                const Vec& v = {}, std::uint8_t flags = 0) {
     check(lower, upper, dx, "add_box");
