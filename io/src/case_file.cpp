@@ -382,6 +382,17 @@ Case parse_case(const std::string& text, const std::string& file,
   num("resolution", "dx", c.dx);
   if (!(c.dx > 0) || !std::isfinite(c.dx))
     r.fail(get("resolution", "dx"), "resolution.dx", "must be > 0, got " + fmt_double(c.dx));
+  // a periodic axis maps the lattice onto itself only if its length is whole spacings
+  // (docs/case-file.md, "The lattice"); else the particles meet across it off one spacing
+  for (int a = 0; a < dim; ++a) {
+    const double spacings = (c.domain_upper[a] - c.domain_lower[a]) / c.dx;
+    if (c.periodic[a] && std::abs(spacings - std::round(spacings)) > 1e-6)
+      r.fail(get("resolution", "dx"), "resolution.dx",
+             "the periodic domain is " + fmt_double(spacings) + " spacings long on axis " +
+                 std::to_string(a) +
+                 ": a periodic axis needs a whole number, or the particles meet across it " +
+                 "at other than dx");
+  }
   num("resolution", "h_over_dx", c.h_over_dx);
   if (!(c.h_over_dx >= 1 && c.h_over_dx <= 3))
     r.fail(get("resolution", "h_over_dx"), "resolution.h_over_dx",
