@@ -552,14 +552,14 @@ Case parse_case(const std::string& text, const std::string& file,
                        "]: widen the domain or use fewer layers");
         }
       }
-      if (item.type != "half_ellipsoid")
-        for (int a = 0; a < dim; ++a)
-          if (std::round(item.upper[a] / c.dx) <= std::round(item.lower[a] / c.dx))
-            r.fail(field("upper"), at,
-                   "holds no lattice point (k + 1/2) dx on axis " + std::to_string(a) + " ([" +
-                       fmt_double(item.lower[a]) + ", " + fmt_double(item.upper[a]) +
-                       "] with dx = " + fmt_double(c.dx) + "): it would make no particles");
+      const GeometryItem as_written = item;
       snap_to_lattice(item, i, dim, c.dx, c.notes);
+      for (int a = 0; a < dim; ++a) // both faces went to one lattice face
+        if (item.type != "half_ellipsoid" && !(item.upper[a] > item.lower[a]))
+          r.fail(field("upper"), at,
+                 "holds no lattice point (k + 1/2) dx on axis " + std::to_string(a) + " ([" +
+                     fmt_double(as_written.lower[a]) + ", " + fmt_double(as_written.upper[a]) +
+                     "] with dx = " + fmt_double(c.dx) + "): it would make no particles");
       c.geometry.push_back(item);
     }
   }

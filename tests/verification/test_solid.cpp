@@ -204,8 +204,8 @@ TEST_CASE("total-Lagrangian cantilever period within 5 % of the thin-plate value
 // The total-Lagrangian solid's own smoothing length (solid.h_over_dx): its sums run over a
 // list of their own, so the solid with h = 1.2 dx under a resolution of h = 1.5 dx is the solid
 // at h = 1.2 dx to the bit (the sums run in id order, whatever the cell list's cutoff). A
-// shorter h bends a coarse thin plate closer to the continuum (docs/solid.md, "Smoothing length
-// and bending"): measured period +12.0 % at h = 1.5 dx, +8.0 % at 1.2 dx, 8 across.
+// shorter h bends a thin plate closer to the continuum (docs/solid.md, "Smoothing length and
+// bending"): measured period +12.0 % at h = 1.5 dx, +8.0 % at 1.2 dx, 8 across.
 TEST_CASE("total-Lagrangian solid with its own smoothing length: the same solid as at that "
           "resolution h, and a cantilever period closer to the thin-plate value") {
   const Cantilever base{.artificial_stress = false,

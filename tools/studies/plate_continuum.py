@@ -13,9 +13,9 @@ The plate is [0, L] x [-t, 0], both ends held (u = 0 on x = 0 and x = L), the lo
 either spread over the thickness as a body force (the dry twin) or pressing on the top face
 (the water). Biquadratic (9-node) elements on a regular mesh, 3 x 3 Gauss points, one dense
 solve (numpy only: the default mesh is 4,400 unknowns, 160 MB; the same elements on 400 x 20,
-solved sparse outside this tool, give a deflection 6e-4 of itself larger). Prints the deflection at mid-span on the top,
-middle and bottom lines, and each over the Euler-Bernoulli value. Exits 2 on a bad command
-line.
+solved sparse outside this tool, give a deflection 6e-4 of itself larger). Prints the
+deflection at mid-span on the top, middle and bottom lines, and each over the Euler-Bernoulli
+value. Exits 2 on a bad command line.
 """
 import argparse
 import sys

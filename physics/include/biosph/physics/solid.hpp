@@ -79,8 +79,8 @@ struct SolidParams {
   double hourglass = 0.1;
   /// The total-Lagrangian solid's own smoothing length over spacing (0: the resolution's). Its
   /// sums run over a list of their own, so they need not share the fluid's h: a shorter one
-  /// bends a coarse thin plate closer to the continuum (8-20 across, not at 24; docs/solid.md,
-  /// "Smoothing length and bending").
+  /// bends a thin plate closer to the continuum (h = 1.0 dx against 1.2 dx at 8-24 across;
+  /// docs/solid.md, "Smoothing length and bending").
   double h_over_dx = 0;
 
   /// (E, nu) from a shear modulus G and nu: E = 2 G (1 + nu).
