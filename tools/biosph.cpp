@@ -64,12 +64,16 @@ int check(const std::string& file, const std::vector<std::string>& sets) {
   std::cout << "# particles: " << e.fluid << " fluid, " << e.biofilm << " biofilm, " << e.walls
             << " wall, " << e.fluid + e.biofilm + e.walls << " in all\n"
             << "# "
-            << (c.has_fluid && c.has_solid ? "largest wave speed (fluid c0, solid P-wave)"
-                : c.has_solid              ? "P-wave speed of the solid"
-                                           : "sound speed c0")
+            << (c.sub_cycle_solid            ? "sound speed c0 (the solid is sub-cycled)"
+                : c.has_fluid && c.has_solid ? "largest wave speed (fluid c0, solid P-wave)"
+                : c.has_solid                ? "P-wave speed of the solid"
+                                             : "sound speed c0")
             << " = " << e.sound_speed << " m/s\n"
             << "# first time step " << e.dt << " s (Eq. 40), about " << e.steps
-            << " steps to run.end_time\n"
+            << " steps to run.end_time";
+  if (c.sub_cycle_solid)
+    std::cout << ", the solid taking " << e.solid_substeps << " steps in each";
+  std::cout << "\n"
             << "# memory about " << human_bytes(e.memory_bytes) << "; cost about "
             << std::setprecision(3) << e.seconds
             << " s on 2 cores of the AVX-512 machine the benchmarks ran on (docs/fsi.md, "

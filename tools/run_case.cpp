@@ -53,10 +53,17 @@ struct Setup {
     else
       model.install(vv, grid);
   }
+  bool sub_cycles() const { return is_coupled() && coupled.sub_cycle_solid; }
+  /// The step of the run (the fluid's when the solid is sub-cycled).
   physics::TimeStepRule time_step_rule(double safety) const {
-    return is_coupled() ? coupled.time_step_rule(safety)
-           : has_solid  ? solid.time_step_rule(safety)
-                        : model.time_step_rule(safety);
+    return sub_cycles()   ? coupled.fluid_time_step_rule(safety)
+           : is_coupled() ? coupled.time_step_rule(safety)
+           : has_solid    ? solid.time_step_rule(safety)
+                          : model.time_step_rule(safety);
+  }
+  /// The solid's own step, for its substeps.
+  physics::TimeStepRule solid_time_step_rule(double safety) const {
+    return coupled.solid_time_step_rule(safety);
   }
 };
 
@@ -152,6 +159,7 @@ Setup<T, Dim> make_setup(const io::Case& c) {
   cm.fluid.interface_acceleration = c.interface_acceleration;
   cm.solid = sm.solid;
   cm.viscous_coupling = c.viscous_coupling;
+  cm.sub_cycle_solid = c.sub_cycle_solid;
   std::vector<const io::GeometryItem*> solids_so_far;
   for (const auto& g : c.geometry) {
     std::array<T, Dim> lo, hi, v;
@@ -486,6 +494,7 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
   graph::VelocityVerlet<T, Dim> vv(buf, cells, s.integrator_settings());
   s.install(vv);
   const auto rule = s.time_step_rule(c.time_step_safety);
+  const auto solid_rule = s.solid_time_step_rule(c.time_step_safety);
   // what the hydrostatic split takes off the stored pressures now, given back in the output
   auto reference = [&] { return s.model.body_force().reference(vv.time()); };
   if (opt.progress)
@@ -895,7 +904,7 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
     if (vv.time() + dt > target)
       dt = target - vv.time();
     vv.set_drive(drive ? drive->update(buf) : std::array<double, 3>{});
-    vv.step(dt);
+    vv.step(dt, s.sub_cycles() ? s.coupled.substeps(dt, vv.suggest_dt(solid_rule)) : 1);
     const double t = vv.time();
     bool phase_over =
         !c.phases.empty() && t >= phase_end_time() * (1 - 1e-12) && phase_end_time() < c.end_time;
@@ -969,6 +978,14 @@ CaseEstimate estimate(const io::Case& c) {
   e.dt = physics::stable_time_step(rule, c.max_speed, std::sqrt(g));
   e.steps = std::ceil(c.end_time / e.dt);
   const double n = double(e.fluid + e.walls + e.biofilm);
+  // a sub-cycled solid's substeps count as that many more steps of its particles
+  double work = n;
+  if (s.sub_cycles()) {
+    e.solid_substeps = s.coupled.substeps(
+        e.dt, physics::stable_time_step(s.solid_time_step_rule(c.time_step_safety), c.max_speed,
+                                        std::sqrt(g)));
+    work += double(e.biofilm) * (e.solid_substeps - 1);
+  }
   const int comps = components(kernels::AllFields{}, Dim); // every field, a value each
   e.memory_bytes = n * comps * (c.precision == "float" ? 4 : 8);
   // measured on the 2-core AVX-512 machine (2 threads, double; docs/fluid.md, docs/solid.md,
@@ -980,7 +997,7 @@ CaseEstimate estimate(const io::Case& c) {
                                : (Dim == 3 ? 1.5e6 : 9.7e6);
   if (c.precision == "float")
     rate *= 1.7;
-  e.seconds = n * e.steps / rate;
+  e.seconds = work * e.steps / rate;
   return e;
 }
 

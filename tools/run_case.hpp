@@ -35,6 +35,7 @@ struct CaseEstimate {
   double sound_speed = 0; ///< c0 used [m/s]
   double dt = 0;          ///< first time step (Eq. 40 at rest, with gravity) [s]
   double steps = 0;
+  unsigned solid_substeps = 1; ///< a sub-cycled solid's steps in each of the fluid's
   double memory_bytes = 0;
   double seconds = 0; ///< at the throughput measured on the AVX-512 machine (docs/fsi.md)
 };

@@ -26,10 +26,26 @@ const std::map<std::string, std::vector<std::string>>& schema() {
        {"density", "viscosity", "sound_speed", "max_speed", "depth", "viscous_form",
         "initial_pressure"}},
       {"solid",
-       {"density", "youngs_modulus", "shear_modulus", "poisson_ratio", "max_poisson_ratio", "plane",
-        "alpha", "beta", "artificial_stress", "stress_epsilon", "stress_exponent",
-        "correct_gradient", "reference_pressure", "interface_divergence", "viscous_coupling",
-        "interface_acceleration", "formulation", "hourglass", "h_over_dx"}},
+       {"density",
+        "youngs_modulus",
+        "shear_modulus",
+        "poisson_ratio",
+        "max_poisson_ratio",
+        "plane",
+        "alpha",
+        "beta",
+        "artificial_stress",
+        "stress_epsilon",
+        "stress_exponent",
+        "correct_gradient",
+        "reference_pressure",
+        "interface_divergence",
+        "viscous_coupling",
+        "interface_acceleration",
+        "formulation",
+        "hourglass",
+        "h_over_dx",
+        "sub_cycle"}},
       {"forces", {"gravity", "body_force", "ramp_time", "damping", "hydrostatic_split"}},
       {"run", {"end_time", "time_step_safety", "skin", "max_steps"}},
       {"output", {"directory", "every", "fields", "monitor_every", "checkpoint_every"}},
@@ -634,6 +650,14 @@ Case parse_case(const std::string& text, const std::string& file,
     c.viscous_coupling = r.boolean(*n, "solid.viscous_coupling");
   if (const auto* n = get("solid", "interface_acceleration"))
     c.interface_acceleration = r.boolean(*n, "solid.interface_acceleration");
+  if (const auto* n = get("solid", "sub_cycle")) {
+    c.sub_cycle_solid = r.boolean(*n, "solid.sub_cycle");
+    if (c.sub_cycle_solid && !(c.has_fluid && c.has_solid))
+      r.fail(n, "solid.sub_cycle",
+             "sub-cycles the solid within the fluid's step, so it needs both a fluid and a "
+             "biofilm in the geometry; this case has " +
+                 std::string(c.has_fluid ? "no biofilm" : "no fluid"));
+  }
   num("solid", "stress_epsilon", c.stress_epsilon);
   if (c.stress_epsilon < 0)
     r.fail(get("solid", "stress_epsilon"), "solid.stress_epsilon", "must be >= 0");
@@ -1017,6 +1041,7 @@ std::string Case::describe() const {
     << "solid.interface_divergence = \"" << interface_divergence << "\"\n"
     << "solid.viscous_coupling = " << (viscous_coupling ? "true" : "false") << "\n"
     << "solid.interface_acceleration = " << (interface_acceleration ? "true" : "false") << "\n"
+    << "solid.sub_cycle = " << (sub_cycle_solid ? "true" : "false") << "\n"
     << "forces.gravity = " << v(gravity) << " m/s^2\n"
     << "forces.body_force = " << v(body_force) << " m/s^2\n"
     << "forces.ramp_time = " << fmt_double(ramp_time) << " s\n"

@@ -61,6 +61,7 @@ reference_pressure = "none"
 interface_divergence = "corrected"
 viscous_coupling = false
 interface_acceleration = false
+sub_cycle = false
 
 [forces]
 gravity = [0.0, -9.81, 0.5]
@@ -248,6 +249,7 @@ TEST_CASE("case file: every documented key is read into its value") {
   CHECK(c.damping == 40);
   CHECK_FALSE(c.viscous_coupling);
   CHECK_FALSE(c.interface_acceleration);
+  CHECK_FALSE(c.sub_cycle_solid);
   CHECK(c.has_fluid);
   CHECK_FALSE(c.has_solid);
 
@@ -475,4 +477,43 @@ TEST_CASE("snapshots: an output directory that cannot be created is an error nam
   CHECK_THROWS_WITH_AS(io::SnapshotSeries(dir / "out", "x", ""), doctest::Contains(path.c_str()),
                        io::OutputError);
   std::filesystem::remove(dir);
+}
+
+TEST_CASE("solid.sub_cycle: on for a case with fluid and biofilm, refused without the fluid") {
+  const std::string text = R"(
+[case]
+dimension = 2
+[domain]
+lower = [0.0, 0.0]
+upper = [1.0, 1.0]
+[resolution]
+dx = 0.05
+[fluid]
+density = 1000.0
+viscosity = 1e-3
+sound_speed = 10.0
+[solid]
+youngs_modulus = 1e4
+sub_cycle = true
+[[geometry]]
+type = "box"
+phase = "biofilm"
+lower = [0.2, 0.0]
+upper = [0.4, 0.2]
+[[geometry]]
+type = "box"
+phase = "fluid"
+lower = [0.0, 0.0]
+upper = [1.0, 0.5]
+[run]
+end_time = 0.1
+)";
+  CHECK(io::parse_case(text, "coupled.toml").sub_cycle_solid);
+  CHECK_FALSE(io::parse_case(text, "coupled.toml", {"solid.sub_cycle=false"}).sub_cycle_solid);
+  std::string solid_only = text;
+  solid_only.replace(solid_only.find("phase = \"fluid\""), 15, "phase = \"biofilm\"");
+  CHECK_THROWS_WITH_AS(io::parse_case(solid_only, "solid.toml"),
+                       doctest::Contains("solid.sub_cycle: sub-cycles the solid within the "
+                                         "fluid's step, so it needs both a fluid and a biofilm"),
+                       io::CaseError);
 }

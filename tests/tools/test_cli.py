@@ -62,6 +62,16 @@ def main():
         check(r.returncode == 0 and "particles:" in r.stdout and "first time step" in r.stdout,
               f"biosph check {os.path.basename(c)}")
 
+    # the plate's solid sub-cycled: the fluid's step (c0 = 44.3 m/s against the plate's P-wave
+    # speed of 706 m/s on h = 1.2 dx) holds ceil(8.47e-5 / 4.25e-6) = 20 of the solid's
+    plate = os.path.join(a.root, "tools/cases/plate_under_water_column.toml")
+    r = run([exe, "check", plate, "--set", 'solid.formulation="total_lagrangian"',
+             "--set", "solid.h_over_dx=1.2", "--set", "solid.sub_cycle=true"])
+    check(r.returncode == 0 and "solid.sub_cycle = true" in r.stdout
+          and "(the solid is sub-cycled) = 44.29" in r.stdout
+          and "the solid taking 20 steps in each" in r.stdout,
+          "biosph check of the sub-cycled plate prints the fluid's step and the substeps")
+
     broken = os.path.join(a.root, "tests/io/broken/unknown_key.toml")
     r = run([exe, "check", broken])
     check(r.returncode == 2 and "unknown_key.toml:14: fluid.viscosty" in r.stderr

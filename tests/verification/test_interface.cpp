@@ -13,6 +13,7 @@
 #include <optional>
 #include <random>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 using namespace biosph;
@@ -148,6 +149,164 @@ TEST_CASE("fluid-solid box: without the viscous part of the interface force (the
   const double drift = std::hypot(box.momentum(0) - p0[0], box.momentum(1) - p0[1]) / scale;
   MESSAGE("momentum drift " << drift << " of sum m|v|");
   CHECK(drift > 1e-6); // the fluid feels the solid's shear, the solid not the fluid's
+}
+
+// The solid sub-cycled (graph/integrator.hpp): the fluid's force on the solid waits in
+// interface_acceleration and is given as half kicks at the fluid's step, when the fluid takes
+// its own, so total momentum stays conserved to round-off however many substeps the solid
+// takes; and the solid's own forces stay within the solid.
+TEST_CASE("fluid-solid box, the solid sub-cycled: the interface force is kept apart, and total "
+          "momentum is conserved to round-off") {
+  Box box(true);
+  box.model.sub_cycle_solid = true;
+  auto& buf = box.buf;
+  CellList<double, 2> cells(box.grid);
+  graph::VelocityVerlet<double, 2> vv(buf, cells, box.model.integrator_settings());
+  box.model.install(vv, box.grid);
+  vv.initialise();
+  for (int d = 0; d < 2; ++d) {
+    auto force = [&](Phase p, auto tag) {
+      return sum_over(buf, p, [&](std::size_t i) {
+        return buf.span<field::Mass>()[i] * buf.span<decltype(tag)>(d)[i];
+      });
+    };
+    auto magnitude = [&](Phase p) {
+      return sum_over(buf, p, [&](std::size_t i) {
+        return buf.span<field::Mass>()[i] * std::abs(buf.span<field::Acceleration>(d)[i]);
+      });
+    };
+    const double scale = magnitude(Phase::fluid) + magnitude(Phase::biofilm);
+    const double on_solid = force(Phase::biofilm, field::InterfaceAcceleration{});
+    const double on_fluid = force(Phase::fluid, field::Acceleration{});
+    const double solid_own = force(Phase::biofilm, field::Acceleration{});
+    MESSAGE("axis " << d << ": interface force on solid " << on_solid << " N/m, on fluid "
+                    << on_fluid << ", the solid's own forces " << solid_own);
+    CHECK(std::abs(on_solid) > 1e-3 * magnitude(Phase::biofilm));
+    CHECK(std::abs(on_solid + on_fluid) < 1e-12 * scale);
+    CHECK(std::abs(solid_own) < 1e-12 * scale); // solid-solid pairs cancel
+  }
+  const double p0[2] = {box.momentum(0), box.momentum(1)}, scale = box.momentum_scale();
+  const double dt = 0.5 * vv.suggest_dt(box.model.fluid_time_step_rule());
+  for (int k = 0; k < 200; ++k)
+    vv.step(dt, 3);
+  CHECK(vv.rebuilds() > 1);
+  for (int d = 0; d < 2; ++d) {
+    MESSAGE("momentum drift, axis " << d << ": " << (box.momentum(d) - p0[d]) / scale
+                                    << " of sum m|v|");
+    CHECK(std::abs(box.momentum(d) - p0[d]) < 1e-12 * scale);
+  }
+  CHECK_THROWS_AS(vv.step(dt, 0), std::invalid_argument);
+
+  // a continuation from the integrator's state (as from a checkpoint) takes the same steps:
+  // 10 more steps, against a second integrator resumed on a copy of the buffer and cells
+  ParticleBuffer<double, 2> copy = buf;
+  CellList<double, 2> copy_cells = cells;
+  graph::VelocityVerlet<double, 2> resumed(copy, copy_cells, box.model.integrator_settings());
+  box.model.install(resumed, box.grid);
+  resumed.resume(vv.state());
+  for (int k = 0; k < 10; ++k) {
+    vv.step(dt, 3);
+    resumed.step(dt, 3);
+  }
+  double worst = 0;
+  for (std::size_t i = 0; i < buf.size(); ++i)
+    for (int d = 0; d < 2; ++d)
+      worst = std::max(
+          worst, std::abs(buf.span<field::Position>(d)[i] - copy.span<field::Position>(d)[i]));
+  CHECK(buf.span<field::Id>()[0] == copy.span<field::Id>()[0]);
+  CHECK(worst == 0.0);
+}
+
+TEST_CASE("a sub-cycled solid apart from the fluid: m substeps in a fluid step are m steps of "
+          "the solid alone, and the fluid's step is its own") {
+  // A fluid box on a wall under gravity and, far from it, a free pre-stressed solid block (as
+  // test_solid.cpp's "apart" test). Re-sorting before every pass makes the order depend on the
+  // positions only, so each phase must come out bit for bit as it does alone: the fluid after
+  // 40 steps of dt, the solid after 160 of dt / 4.
+  const double dx = 0.01, dt = 2e-5;
+  const unsigned m = 4;
+  auto build = [&](bool fluid, bool solid, ParticleBuffer<double, 2>& buf) {
+    physics::ParticleSet<double, 2> set;
+    if (fluid) {
+      set.add_box({0, 0}, {0.1, 0.1}, dx, Phase::fluid, 1000);
+      set.add_walls({0, 0}, {0.1, 0.1}, dx, 3, {{false, true}, {false, false}}, 1000);
+    }
+    if (solid)
+      set.add_box({0.5, 0.2}, {0.6, 0.3}, dx, Phase::biofilm, 1000);
+    set.write(buf);
+    double k = 0;
+    for (std::size_t i = 0; i < buf.size(); ++i)
+      if (buf.span<field::PhaseTag>()[i] == std::uint8_t(Phase::biofilm)) {
+        buf.span<field::Velocity>(0)[i] = 1e-3 * std::sin(k);
+        buf.span<field::Stress>(2)[i] = 50 * std::cos(k);
+        k += 1;
+      }
+  };
+  graph::CoupledModel<double, 2> cm;
+  cm.fluid.rho0 = 1000;
+  cm.fluid.dynamic_viscosity = 1e-2;
+  cm.fluid.sound_speed = physics::sound_speed_for(0, 9.81, 0.1);
+  cm.solid.youngs_modulus = 1e5;
+  cm.dx = dx;
+  cm.g = {0, -9.81};
+  cm.sub_cycle_solid = true;
+  GridSpec<double, 2> grid;
+  grid.lower = {-0.1, -0.1};
+  grid.upper = {1.0, 1.0};
+  grid.cutoff = cm.cutoff();
+  auto run = [&](ParticleBuffer<double, 2>& buf, auto model, int steps, double step_dt,
+                 unsigned substeps) {
+    CellList<double, 2> cells(grid);
+    graph::VelocityVerlet<double, 2> vv(buf, cells, model.integrator_settings());
+    model.install(vv, grid);
+    vv.initialise();
+    for (int k = 0; k < steps; ++k) {
+      if constexpr (std::is_same_v<decltype(model), graph::CoupledModel<double, 2>>)
+        vv.step(step_dt, substeps);
+      else
+        vv.step(step_dt);
+    }
+  };
+  ParticleBuffer<double, 2> both, fluid_only, solid_only;
+  build(true, true, both);
+  build(true, false, fluid_only);
+  build(false, true, solid_only);
+  run(both, cm, 40, dt, m);
+  run(fluid_only, cm.fluid_model(), 40, dt, 1);
+  auto sm = cm.solid_model();
+  sm.with_guard = true;
+  run(solid_only, sm, 40 * int(m), dt / m, 1);
+  auto by_id = [](ParticleBuffer<double, 2>& b, std::uint64_t id) {
+    for (std::size_t i = 0; i < b.size(); ++i)
+      if (b.span<field::Id>()[i] == id)
+        return i;
+    return b.size();
+  };
+  const std::size_t nf = fluid_only.size();
+  double worst_fluid = 0, worst_solid = 0, moved = 0;
+  for (std::uint64_t id = 0; id < both.size(); ++id) {
+    const std::size_t i = by_id(both, id);
+    auto& other = id < nf ? fluid_only : solid_only;
+    const std::size_t j = by_id(other, id < nf ? id : id - nf);
+    REQUIRE(j < other.size());
+    double& worst = id < nf ? worst_fluid : worst_solid;
+    for (int d = 0; d < 2; ++d) {
+      worst = std::max(
+          worst, std::abs(both.span<field::Position>(d)[i] - other.span<field::Position>(d)[j]));
+      worst = std::max(
+          worst, std::abs(both.span<field::Velocity>(d)[i] - other.span<field::Velocity>(d)[j]));
+    }
+    for (int c = 0; c < 3; ++c)
+      worst_solid = std::max(
+          worst_solid, std::abs(both.span<field::Stress>(c)[i] - other.span<field::Stress>(c)[j]));
+    if (id >= nf)
+      moved = std::max(moved, std::abs(both.span<field::Velocity>(1)[i]));
+  }
+  MESSAGE("sub-cycled against alone: largest difference, fluid " << worst_fluid << ", solid "
+                                                                 << worst_solid);
+  CHECK(moved > 1e-3); // the solid fell (g t = 7.8e-3 m/s): something to compare
+  CHECK(worst_fluid == 0.0);
+  CHECK(worst_solid == 0.0);
 }
 
 namespace {
@@ -485,7 +644,9 @@ struct PlateUnderLoad {
 
   /// `correct_at_interface`: the corrected stress divergence also in the wet rows; `damping`:
   /// zeta [1/s] of the damping acceleration -zeta v (BodyForce).
-  explicit PlateUnderLoad(bool water, bool correct_at_interface = false, double damping = 0) {
+  explicit PlateUnderLoad(bool water, bool correct_at_interface = false, double damping = 0,
+                          bool sub_cycle = false) {
+    model.sub_cycle_solid = sub_cycle;
     model.solid.correct_at_interface = correct_at_interface;
     model.damping = damping;
     model.fluid.rho0 = rho_f;
@@ -538,11 +699,19 @@ struct PlateUnderLoad {
     double sum = 0;
     int samples = 0;
     std::size_t crossed = 0;
-    for (long k = 0; vv.time() < t_end; ++k) {
-      vv.step(vv.suggest_dt(model.time_step_rule()));
-      if (k % 50 == 0 && vv.time() >= ramp) {
+    const double sample_every = 3.4e-4; // s: 50 of the solid's steps
+    double next_sample = ramp;
+    while (vv.time() < t_end) {
+      if (model.sub_cycle_solid) {
+        const double dt = vv.suggest_dt(model.fluid_time_step_rule());
+        vv.step(dt, model.substeps(dt, vv.suggest_dt(model.solid_time_step_rule())));
+      } else {
+        vv.step(vv.suggest_dt(model.time_step_rule()));
+      }
+      if (vv.time() >= next_sample) {
         sum += deflection();
         ++samples;
+        next_sample += sample_every;
       }
     }
     for (std::size_t i = 0; i < buf.size(); ++i)
@@ -592,6 +761,27 @@ TEST_CASE("a plate under a water column bends as the same plate under the same l
   CHECK(w_wet / w_dry == doctest::Approx(1.0).epsilon(0.05));
   CHECK(w_corrected / w_dry == doctest::Approx(1.0).epsilon(0.02));
   CHECK(std::abs(w_corrected / w_dry - 1) < std::abs(w_wet / w_dry - 1));
+}
+
+TEST_CASE("the wet plate with its solid sub-cycled settles where it does with one step for "
+          "both") {
+  // The static state is the same set of equations whatever the time stepping: at rest the
+  // solid's own forces and the fluid's force on it cancel in either scheme. Damped (zeta =
+  // 200/s, as the test below) both runs settle onto it, so the two deflections must agree to
+  // the settling left over at t = 0.25 s: the one-step plate still creeps 0.23 % from its
+  // mean over the window to its last value. Measured: sub-cycled / one step = 1.0011 (mean)
+  // and 1.0012 (at 0.25 s). It was 1.010 while the substeps left out the walls next to the
+  // solid, whose mirrored stress (SolidWallStress) then went stale: this test caught that.
+  PlateUnderLoad one_step(true, true, 200.0), sub_cycled(true, true, 200.0, true);
+  const double w_one = one_step.settle(0.25).first;
+  const auto [w_sub, crossed] = sub_cycled.settle(0.25);
+  const double now_one = one_step.deflection(), now_sub = sub_cycled.deflection();
+  MESSAGE("damped wet plate over t = 0.15..0.25 s: one step "
+          << -w_one * 1e3 << " mm, sub-cycled " << -w_sub * 1e3 << " mm; at 0.25 s "
+          << -now_one * 1e3 << " and " << -now_sub * 1e3 << " mm");
+  CHECK(crossed == 0);
+  CHECK(w_sub / w_one == doctest::Approx(1.0).epsilon(2e-3));
+  CHECK(now_sub / now_one == doctest::Approx(1.0).epsilon(2e-3));
 }
 
 TEST_CASE("a damped plate settles where the undamped one swings about (forces.damping)") {

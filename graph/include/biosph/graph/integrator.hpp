@@ -9,6 +9,21 @@
 // have moved more than the skin since the last sort (a bound: sum of max|v| dt/2 over the
 // drifts), or every N steps. The cell list's cutoff must be at least the support plus twice
 // the skin.
+//
+// With Settings::sub_cycle_solid the solid's particles take `substeps` steps of dt/substeps in
+// each step of the fluid (r-RESPA, Tuckerman, Berne & Martyna 1992, with the fluid's force on
+// the solid the slow force): the fluid's force on the solid goes to InterfaceAcceleration and
+// acts as half kicks at the fluid's step, when the fluid takes its own, so the two take equal and
+// opposite impulses; in between the solid runs the scheme above on its own stages, over the cells
+// that hold it. Half its substeps come before the fluid's rates at n+1/2, half after:
+//   start:  HalfKick (not solid), InterfaceKick, HalfDrift (not solid)
+//   solid substeps 1 .. m/2:  the four pipelines of the solid's stages, solid particles only
+//   mid:    fluid rates, updates (not solid), HalfDrift (not solid)
+//   solid substeps m/2+1 .. m
+//   forces: fluid state, BodyForce (not solid), fluid forces, interface force -> a_fs
+//   kick:   HalfKick (not solid), InterfaceKick
+// A solid as stiff as a plate under water needs a step ~20 times shorter than the fluid's
+// (docs/fsi.md, "Sub-cycling the solid"); this spends it on the solid's particles only.
 
 #include "biosph/graph/parallel.hpp"
 #include "biosph/graph/pipeline.hpp"
@@ -46,6 +61,7 @@ class VelocityVerlet {
     bool update_density = true;   ///< rho += dt drho/dt
     bool update_stress = false;   ///< S += dt dS/dt
     bool update_nutrient = false; ///< C += dt dC/dt
+    bool sub_cycle_solid = false; ///< the solid takes its own, shorter steps (header comment)
     std::size_t cell_grain = default_cell_grain;
   };
 
@@ -58,11 +74,25 @@ class VelocityVerlet {
       , start_(particles, cells, settings.cell_grain, arena)
       , mid_(particles, cells, settings.cell_grain, arena)
       , forces_(particles, cells, settings.cell_grain, arena)
-      , kick_(particles, cells, settings.cell_grain, arena) {
+      , kick_(particles, cells, settings.cell_grain, arena)
+      , solid_start_(particles, cells, settings.cell_grain, arena)
+      , solid_mid_(particles, cells, settings.cell_grain, arena)
+      , solid_forces_(particles, cells, settings.cell_grain, arena)
+      , solid_kick_(particles, cells, settings.cell_grain, arena) {
     if (!(settings.skin >= T(0)))
       throw std::invalid_argument("VelocityVerlet: skin must be >= 0");
-    start_.add(physics::HalfKick<T, Dim>{});
-    start_.add(physics::HalfDrift<T, Dim>{});
+    if (settings.sub_cycle_solid) {
+      start_.add(physics::HalfKick<T, Dim>{not_solid});
+      start_.add(physics::InterfaceKick<T, Dim>{});
+      start_.add(physics::HalfDrift<T, Dim>{not_solid});
+      solid_start_.add(physics::HalfKick<T, Dim>{solid});
+      solid_start_.add(physics::HalfDrift<T, Dim>{solid});
+      for (auto* p : solid_pipelines())
+        p->restrict_to(&solid_blocks_);
+    } else {
+      start_.add(physics::HalfKick<T, Dim>{});
+      start_.add(physics::HalfDrift<T, Dim>{});
+    }
   }
 
   /// A stage evaluated at the half step (continuity, velocity gradient, stress rate, ...).
@@ -85,6 +115,26 @@ class VelocityVerlet {
     force_stages_.push_back([stage](Pipeline<T, Dim>& p) { p.add(stage); });
   }
 
+  /// The solid's stages: with sub_cycle_solid they run in the solid's substeps, otherwise
+  /// they are the same as add_rate_stage, add_state_stage and add_force_stage.
+  template <class S>
+  void add_solid_rate_stage(S stage) {
+    require_setup("add_solid_rate_stage");
+    (settings_.sub_cycle_solid ? solid_mid_ : mid_).add(std::move(stage));
+  }
+  template <class S>
+  void add_solid_state_stage(S stage) {
+    require_setup("add_solid_state_stage");
+    (settings_.sub_cycle_solid ? solid_state_stages_ : state_stages_)
+        .push_back([stage](Pipeline<T, Dim>& p) { p.add(stage); });
+  }
+  template <class S>
+  void add_solid_force_stage(S stage) {
+    require_setup("add_solid_force_stage");
+    (settings_.sub_cycle_solid ? solid_force_stages_ : force_stages_)
+        .push_back([stage](Pipeline<T, Dim>& p) { p.add(stage); });
+  }
+
   /// The integrator's own state between steps: with the particle fields and the cell list
   /// (CellList::sorted_keys), all a checkpoint needs for a bit-identical continuation.
   struct State {
@@ -98,6 +148,8 @@ class VelocityVerlet {
   /// and the cell list must already be restored; nothing is re-sorted or recomputed.
   void resume(const State& s) {
     assemble();
+    if (settings_.sub_cycle_solid)
+      find_solid_blocks(); // from the restored cell list, as the last sort found them
     time_ = s.time;
     moved_ = s.moved;
     steps_ = s.steps;
@@ -111,45 +163,81 @@ class VelocityVerlet {
     time_ = time;
     rebuild();
     forces_.run({time_, 0, steps_, drive_});
+    if (settings_.sub_cycle_solid)
+      solid_forces_.run({time_, 0, steps_, drive_});
   }
 
  private:
+  static constexpr auto solid = physics::Movers::solid;
+  static constexpr auto not_solid = physics::Movers::not_solid;
+
+  // The updates, drift, state and force stages of one level: every particle when the solid is
+  // not sub-cycled; otherwise the fluid's level (not solid) or the solid's substeps (solid).
+  void assemble_level(Pipeline<T, Dim>& mid, Pipeline<T, Dim>& forces, Pipeline<T, Dim>& kick,
+                      physics::Movers movers,
+                      const std::vector<std::function<void(Pipeline<T, Dim>&)>>& state,
+                      const std::vector<std::function<void(Pipeline<T, Dim>&)>>& force) {
+    if (settings_.update_density)
+      mid.add(physics::DensityUpdate<T, Dim>{movers});
+    if (settings_.update_stress && movers != not_solid)
+      mid.add(physics::StressUpdate<T, Dim>{movers});
+    if (settings_.update_nutrient && movers != solid)
+      mid.add(physics::NutrientUpdate<T, Dim>{physics::Movers::all});
+    mid.add(physics::HalfDrift<T, Dim>{movers});
+    for (const auto& add : state)
+      add(forces);
+    auto body_force = settings_.body_force;
+    body_force.movers = movers;
+    forces.add(body_force);
+    for (const auto& add : force)
+      add(forces);
+    kick.add(physics::HalfKick<T, Dim>{movers});
+    if (movers == not_solid)
+      kick.add(physics::InterfaceKick<T, Dim>{});
+  }
   void assemble() {
     if (!initialised_) {
-      if (settings_.update_density)
-        mid_.add(physics::DensityUpdate<T, Dim>{});
-      if (settings_.update_stress)
-        mid_.add(physics::StressUpdate<T, Dim>{});
-      if (settings_.update_nutrient)
-        mid_.add(physics::NutrientUpdate<T, Dim>{});
-      mid_.add(physics::HalfDrift<T, Dim>{});
-      for (auto& add : state_stages_)
-        add(forces_);
-      forces_.add(settings_.body_force);
-      for (auto& add : force_stages_)
-        add(forces_);
-      kick_.add(physics::HalfKick<T, Dim>{});
+      if (settings_.sub_cycle_solid) {
+        assemble_level(mid_, forces_, kick_, not_solid, state_stages_, force_stages_);
+        assemble_level(solid_mid_, solid_forces_, solid_kick_, solid, solid_state_stages_,
+                       solid_force_stages_);
+      } else {
+        assemble_level(mid_, forces_, kick_, physics::Movers::all, state_stages_, force_stages_);
+      }
       initialised_ = true;
     }
   }
+  std::array<Pipeline<T, Dim>*, 4> solid_pipelines() {
+    return {&solid_start_, &solid_mid_, &solid_forces_, &solid_kick_};
+  }
 
  public:
-  /// Advances by dt (> 0).
-  void step(double dt) {
+  /// Advances by dt (> 0); a sub-cycled solid takes `substeps` steps of dt / substeps in it.
+  void step(double dt, unsigned substeps = 1) {
     if (!initialised_)
       throw std::logic_error("VelocityVerlet::step before initialise()");
     if (!(dt > 0) || !std::isfinite(dt))
       throw std::invalid_argument("VelocityVerlet::step: dt = " + std::to_string(dt));
+    if (substeps < 1 || (substeps > 1 && !settings_.sub_cycle_solid))
+      throw std::invalid_argument("VelocityVerlet::step: " + std::to_string(substeps) +
+                                  " substeps, but the solid is " +
+                                  (settings_.sub_cycle_solid ? "sub-cycled" : "not sub-cycled"));
     const physics::StepInfo info{time_, dt, steps_, drive_};
     start_.run(info);
-    const auto t0 = std::chrono::steady_clock::now();
-    const double half_move = double(max_speed()) * dt / 2; // both drifts use v^{n+1/2}
-    reduce_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double half_move = timed_max_speed(nullptr) * dt / 2; // both drifts use v^{n+1/2}
     moved_ += half_move;
+    const double dt_solid = dt / substeps;
+    unsigned done = 0;
+    auto solid_substeps = [&](unsigned until) {
+      for (; settings_.sub_cycle_solid && done < until; ++done)
+        solid_substep({time_ + done * dt_solid, dt_solid, steps_, drive_});
+    };
+    solid_substeps(substeps / 2);
     if (needs_rebuild())
       rebuild();
     mid_.run(info);
     moved_ += half_move;
+    solid_substeps(substeps);
     if (needs_rebuild())
       rebuild();
     forces_.run(info);
@@ -192,14 +280,16 @@ class VelocityVerlet {
           it->second += sec;
       }
     };
-    for (const auto* p : {&start_, &mid_, &forces_, &kick_})
+    for (const auto* p : {&start_, &mid_, &forces_, &kick_, &solid_start_, &solid_mid_,
+                          &solid_forces_, &solid_kick_})
       merge(*p);
     all.emplace_back("rebuild", rebuild_seconds_);
     all.emplace_back("max_speed", reduce_seconds_);
     return all;
   }
   void reset_times() {
-    for (auto* p : {&start_, &mid_, &forces_, &kick_})
+    for (auto* p : {&start_, &mid_, &forces_, &kick_, &solid_start_, &solid_mid_, &solid_forces_,
+                    &solid_kick_})
       p->reset_times();
     rebuild_seconds_ = reduce_seconds_ = 0;
   }
@@ -225,6 +315,81 @@ class VelocityVerlet {
     });
     return std::max(m, T(0));
   }
+  // The largest speed of all particles, or (blocks given) of the particles of those blocks.
+  double timed_max_speed(const std::vector<kernels::CellBlock>* blocks) {
+    const auto t0 = std::chrono::steady_clock::now();
+    double m = 0;
+    if (!blocks) {
+      m = double(max_speed());
+    } else {
+      auto v = particles_.template view<kernels::In<kernels::field::Velocity>>();
+      m = double(in_arena([&] {
+        return parallel_max<T>(
+            blocks->size(),
+            [&](std::size_t b, std::size_t e) {
+              T block_max = 0;
+              for (std::size_t k = b; k < e; ++k) {
+                const auto [first, last] = physics::particle_range(cells_, (*blocks)[k]);
+                block_max =
+                    std::max(block_max, kernels::max_speed(v, kernels::Backend::simd, first, last));
+              }
+              return block_max;
+            },
+            1);
+      }));
+    }
+    reduce_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return std::max(m, 0.0);
+  }
+  // One velocity-Verlet step of the sub-cycled solid's particles.
+  void solid_substep(const physics::StepInfo& info) {
+    solid_start_.run(info);
+    const double half_move = timed_max_speed(&solid_blocks_) * info.dt / 2;
+    moved_ += half_move;
+    if (needs_rebuild())
+      rebuild();
+    solid_mid_.run(info);
+    moved_ += half_move;
+    if (needs_rebuild())
+      rebuild();
+    solid_forces_.run(info);
+    solid_kick_.run(info);
+  }
+  // The cells the solid's substeps run over, in runs of consecutive cells of at most a quarter
+  // of the grain (the solid is a small part of the domain and its substeps are many): those
+  // that hold solid particles, and those whose walls have a solid neighbour (the solid's wall
+  // stress, physics/solid.hpp, is a pass over such walls).
+  void find_solid_blocks() {
+    solid_blocks_.clear();
+    const auto phase = particles_.template span<kernels::field::PhaseTag>();
+    auto holds = [&](std::size_t first, std::size_t last, kernels::Phase p) {
+      for (std::size_t i = first; i < last; ++i)
+        if (phase[i] == std::uint8_t(p))
+          return true;
+      return false;
+    };
+    auto solid_cell = [&](std::size_t c) {
+      const auto [first, last] = cells_.cell_particles(c);
+      if (holds(first, last, kernels::Phase::biofilm))
+        return true;
+      if (!holds(first, last, kernels::Phase::wall))
+        return false;
+      for (const auto& range : cells_.neighbour_ranges(c))
+        if (holds(range.begin, range.end, kernels::Phase::biofilm))
+          return true;
+      return false;
+    };
+    const std::size_t most = std::max<std::size_t>(settings_.cell_grain / 4, 1);
+    for (std::size_t c = 0; c < cells_.cell_count(); ++c) {
+      if (!solid_cell(c))
+        continue;
+      if (!solid_blocks_.empty() && solid_blocks_.back().end == c &&
+          solid_blocks_.back().end - solid_blocks_.back().begin < most)
+        ++solid_blocks_.back().end;
+      else
+        solid_blocks_.push_back({c, c + 1});
+    }
+  }
   bool needs_rebuild() const {
     return moved_ > double(settings_.skin) ||
            (settings_.rebuild_every > 0 && steps_since_rebuild_ >= settings_.rebuild_every);
@@ -232,6 +397,8 @@ class VelocityVerlet {
   void rebuild() {
     const auto t0 = std::chrono::steady_clock::now();
     in_arena([&] { cells_.rebuild(particles_, parallel_chunks()); });
+    if (settings_.sub_cycle_solid)
+      find_solid_blocks();
     rebuild_seconds_ +=
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     moved_ = 0;
@@ -244,7 +411,10 @@ class VelocityVerlet {
   Settings settings_;
   tbb::task_arena* arena_;
   Pipeline<T, Dim> start_, mid_, forces_, kick_;
+  Pipeline<T, Dim> solid_start_, solid_mid_, solid_forces_, solid_kick_; // sub_cycle_solid
   std::vector<std::function<void(Pipeline<T, Dim>&)>> state_stages_, force_stages_;
+  std::vector<std::function<void(Pipeline<T, Dim>&)>> solid_state_stages_, solid_force_stages_;
+  std::vector<kernels::CellBlock> solid_blocks_; // the cells the solid's substeps run over
   bool initialised_ = false;
   double time_ = 0;
   std::array<double, 3> drive_{};

@@ -161,6 +161,10 @@ class Pipeline {
       go();
   }
 
+  /// Runs the stages over these blocks only, rather than over every cell (the cells that hold
+  /// a sub-cycled solid: VelocityVerlet). The list is read at each run; nullptr: every cell.
+  void restrict_to(const std::vector<kernels::CellBlock>* blocks) { blocks_ = blocks; }
+
   std::size_t size() const { return nodes_.size(); }
   const std::string& stage_name(std::size_t i) const { return nodes_.at(i).name; }
   /// The edges that remain after redundant ones are dropped, sorted by (from, to).
@@ -257,13 +261,15 @@ class Pipeline {
       run_stage(task.stages[0], kernels::all_cells(*cells_));
       return;
     }
-    for_each_cell_block(
-        cells_->cell_count(),
-        [&](kernels::CellBlock block) {
-          for (std::size_t i : task.stages)
-            run_stage(i, block);
-        },
-        grain_);
+    auto run_block = [&](kernels::CellBlock block) {
+      for (std::size_t i : task.stages)
+        run_stage(i, block);
+    };
+    if (blocks_)
+      tbb::parallel_for(std::size_t(0), blocks_->size(),
+                        [&](std::size_t k) { run_block((*blocks_)[k]); });
+    else
+      for_each_cell_block(cells_->cell_count(), run_block, grain_);
   }
 
   static bool edge_order(const StageEdge& x, const StageEdge& y) {
@@ -344,6 +350,7 @@ class Pipeline {
   const Cells* cells_;
   std::size_t grain_;
   tbb::task_arena* arena_;
+  const std::vector<kernels::CellBlock>* blocks_ = nullptr;
   std::vector<Node> nodes_;
   std::vector<Task> tasks_;
   std::vector<StageEdge> edges_;

@@ -58,7 +58,8 @@ struct SolidModel : Discretisation<T, Dim> {
     return r;
   }
 
-  /// Adds the solid's stages to vv (before vv.initialise()).
+  /// Adds the solid's stages to vv (before vv.initialise()): to its substeps when vv
+  /// sub-cycles the solid.
   void install(VelocityVerlet<T, Dim>& vv, const kernels::GridSpec<T, Dim>& domain) const {
     solid.validate();
     if (!(this->dx > T(0)))
@@ -70,31 +71,32 @@ struct SolidModel : Discretisation<T, Dim> {
     for (int d = 0; d < Dim; ++d)
       ref.period[d] = domain.periodic[d] ? domain.upper[d] - domain.lower[d] : T(0);
     if (reference)
-      vv.add_rate_stage(physics::ReferenceRatesStage<T, Dim>{ref});
+      vv.add_solid_rate_stage(physics::ReferenceRatesStage<T, Dim>{ref});
     else
-      vv.add_rate_stage(
+      vv.add_solid_rate_stage(
           physics::SolidRatesStage<T, Dim>{w, wall_density(), solid.correct_gradient});
-    vv.add_rate_stage(physics::JaumannStressRate<T, Dim>{solid.shear_modulus(), solid.plane});
+    vv.add_solid_rate_stage(physics::JaumannStressRate<T, Dim>{solid.shear_modulus(), solid.plane});
     if (ambient_pressure)
-      vv.add_state_stage(physics::SolidAmbientPressure<T, Dim>{*ambient_pressure});
-    vv.add_state_stage(
+      vv.add_solid_state_stage(physics::SolidAmbientPressure<T, Dim>{*ambient_pressure});
+    vv.add_solid_state_stage(
         physics::SolidEquationOfState<T, Dim>{solid.bulk_modulus(Dim), solid.rho0, body_force});
     if (reference) {
-      vv.add_state_stage(physics::ReferenceDeformationStage<T, Dim>{ref});
-      vv.add_state_stage(physics::ReferenceStressTerm<T, Dim>{solid.rho0, solid.correct_gradient,
-                                                              solid.correct_at_interface});
-      vv.add_force_stage(physics::ReferenceMomentumStage<T, Dim>{ref});
+      vv.add_solid_state_stage(physics::ReferenceDeformationStage<T, Dim>{ref});
+      vv.add_solid_state_stage(physics::ReferenceStressTerm<T, Dim>{
+          solid.rho0, solid.correct_gradient, solid.correct_at_interface});
+      vv.add_solid_force_stage(physics::ReferenceMomentumStage<T, Dim>{ref});
     } else {
-      vv.add_state_stage(physics::SolidWallStressStage<T, Dim>{w, solid.rho0, body_force});
-      vv.add_state_stage(
+      vv.add_solid_state_stage(physics::SolidWallStressStage<T, Dim>{w, solid.rho0, body_force});
+      vv.add_solid_state_stage(
           physics::SolidStressTerm<T, Dim>{solid.correct_gradient, solid.correct_at_interface});
       if (solid.artificial_stress)
-        vv.add_state_stage(physics::ArtificialStressStage<T, Dim>{solid.stress_epsilon});
-      vv.add_force_stage(physics::SolidMomentumStage<T, Dim>{w, solid, this->dx, wall_density()});
+        vv.add_solid_state_stage(physics::ArtificialStressStage<T, Dim>{solid.stress_epsilon});
+      vv.add_solid_force_stage(
+          physics::SolidMomentumStage<T, Dim>{w, solid, this->dx, wall_density()});
     }
-    vv.add_force_stage(physics::PrescribedMotion<T, Dim>{});
+    vv.add_solid_force_stage(physics::PrescribedMotion<T, Dim>{});
     if (with_guard)
-      vv.add_force_stage(physics::Guard<T, Dim>{domain, T(0)});
+      vv.add_solid_force_stage(physics::Guard<T, Dim>{domain, T(0)});
   }
 };
 

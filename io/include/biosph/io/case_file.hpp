@@ -118,6 +118,9 @@ struct Case {
   std::string interface_divergence = "plain";
   bool viscous_coupling = true;       ///< the fluid's shear acts on the solid (MODEL.md sec. 7)
   bool interface_acceleration = true; ///< a_s in an interface solid's Eq. 28 (MODEL.md sec. 6)
+  /// the solid takes steps of its own rule, several to each of the fluid's (docs/fsi.md,
+  /// "Sub-cycling the solid"); needs a fluid and a solid
+  bool sub_cycle_solid = false;
   bool has_fluid = false, has_solid = false; ///< which particle phases the geometry makes
 
   std::array<double, 3> gravity{};    ///< [m/s^2]

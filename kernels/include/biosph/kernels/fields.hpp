@@ -84,6 +84,8 @@ struct MirrorVelocity   : Field<Shape::vector>           { static constexpr cons
 // a solid particle as the fluid sees it, a moving wall (MODEL.md sec. 7): p_w and rho_w
 struct InterfacePressure: Field<Shape::scalar>           { static constexpr const char* name = "interface_pressure"; };
 struct InterfaceDensity : Field<Shape::scalar>           { static constexpr const char* name = "interface_density"; };
+// the fluid's force on a solid particle per unit mass, kept apart when the solid is sub-cycled
+struct InterfaceAcceleration : Field<Shape::vector>      { static constexpr const char* name = "interface_acceleration"; };
 struct Nutrient         : Field<Shape::scalar>           { static constexpr const char* name = "nutrient"; };
 struct NutrientRate     : Field<Shape::scalar>           { static constexpr const char* name = "nutrient_rate"; };
 struct PhaseTag         : Field<Shape::scalar, FieldKind::u8>  { static constexpr const char* name = "phase"; };
@@ -104,8 +106,8 @@ using AllFields =
               field::StressRate, field::ArtificialStress, field::VelocityGradient,
               field::GradientCorrection, field::StressTerm, field::ReferencePosition,
               field::DeformationGradient, field::MirrorVelocity, field::InterfacePressure,
-              field::InterfaceDensity, field::Nutrient, field::NutrientRate, field::PhaseTag,
-              field::Flags, field::Id>;
+              field::InterfaceDensity, field::InterfaceAcceleration, field::Nutrient,
+              field::NutrientRate, field::PhaseTag, field::Flags, field::Id>;
 
 /// The C++ type that stores one component of field Tag when the simulation runs in Real.
 template <class Tag, class RealT>

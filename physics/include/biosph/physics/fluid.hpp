@@ -268,6 +268,9 @@ struct WallSums {
   std::uint8_t* flags;   ///< a solid's flag::fluid_interface bit
   std::array<T*, Dim> mirror_velocity;
   std::array<const T*, Dim> wall_acceleration; ///< a_w; a solid's own (lagged) acceleration
+  /// A sub-cycled solid's acceleration from the fluid, kept apart from its own (zero when the
+  /// solid is not sub-cycled): its a_s in Eq. 28 is the sum of the two.
+  std::array<const T*, Dim> interface_acceleration;
   std::array<T, Dim> g;
   FluidParams fluid;
   std::array<const T*, Dim> position;
@@ -321,7 +324,10 @@ struct WallSums {
     double p = s[1];
     const bool use_a = wall || fluid.interface_acceleration;
     for (int d = 0; d < Dim; ++d)
-      p += (double(g[d]) - (use_a ? double(wall_acceleration[d][a]) : 0.0)) * double(s[2 + d]);
+      p += (double(g[d]) - (use_a ? double(wall_acceleration[d][a]) +
+                                        (wall ? 0.0 : double(interface_acceleration[d][a]))
+                                  : 0.0)) *
+           double(s[2 + d]);
     out[a] = T(p / double(s[0]) - reference.at(position_of(position, a)));
     for (int d = 0; d < Dim; ++d)
       mirror_velocity[d][a] = T(2 * double(velocity[d][a]) - double(s[2 + Dim + d]) / double(s[0]));
@@ -529,8 +535,8 @@ struct MirrorFluidVelocity {
 template <kernels::Real T, int Dim>
 using WallView =
     kernels::View<T, Dim, In<fld::Position>, In<fld::Velocity>, In<fld::PhaseTag>, In<fld::Density>,
-                  In<fld::Acceleration>, Out<fld::Pressure>, Out<fld::InterfacePressure>,
-                  Out<fld::MirrorVelocity>, Out<fld::Flags>>;
+                  In<fld::Acceleration>, In<fld::InterfaceAcceleration>, Out<fld::Pressure>,
+                  Out<fld::InterfacePressure>, Out<fld::MirrorVelocity>, Out<fld::Flags>>;
 template <kernels::Real T, int Dim>
 using MomentumView =
     kernels::View<T, Dim, In<fld::Position>, In<fld::Mass>, In<fld::Density>, In<fld::Pressure>,

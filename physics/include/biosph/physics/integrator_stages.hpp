@@ -7,6 +7,8 @@
 //   r^{n+1}   = r^{n+1/2} + dt/2 v^{n+1/2}  HalfDrift
 //   (a^{n+1}: BodyForce, then the force stages add to it)
 //   v^{n+1}   = v^{n+1/2} + dt/2 a^{n+1}    HalfKick
+// A sub-cycled solid (VelocityVerlet::Settings::sub_cycle_solid) takes the fluid's force as
+// InterfaceKick at the fluid's step and runs the scheme above on its own particles (Movers).
 // Each is per particle: it touches only the particles of the cells it is given.
 
 #include "biosph/physics/hydrostatic_field.hpp"
@@ -14,6 +16,7 @@
 
 #include <array>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <numbers>
 #include <optional>
@@ -24,12 +27,42 @@ namespace fld = kernels::field;
 using kernels::In;
 using kernels::Out;
 
+/// Which particles a kick, drift, update or body force moves. With the solid sub-cycled
+/// (VelocityVerlet::Settings::sub_cycle_solid) the solid's particles take their own, shorter
+/// steps and the fluid's step leaves them alone; otherwise every stage moves all particles.
+enum class Movers : std::uint8_t { all, solid, not_solid };
+
+/// Calls f(i) for the particles of [first, last) that `movers` selects.
+template <class F>
+void for_movers(Movers movers, const std::uint8_t* phase, std::size_t first, std::size_t last,
+                F&& f) {
+  constexpr auto solid = std::uint8_t(kernels::Phase::biofilm);
+  switch (movers) {
+  case Movers::all:
+    for (std::size_t i = first; i < last; ++i)
+      f(i);
+    break;
+  case Movers::solid:
+    for (std::size_t i = first; i < last; ++i)
+      if (phase[i] == solid)
+        f(i);
+    break;
+  case Movers::not_solid:
+    for (std::size_t i = first; i < last; ++i)
+      if (phase[i] != solid)
+        f(i);
+    break;
+  }
+}
+
 /// v += dt/2 a (Eqs. 35, 39).
 template <kernels::Real T, int Dim>
 struct HalfKick {
-  using view_type = kernels::View<T, Dim, In<fld::Acceleration>, Out<fld::Velocity>>;
+  using view_type =
+      kernels::View<T, Dim, In<fld::Acceleration>, In<fld::PhaseTag>, Out<fld::Velocity>>;
   static constexpr const char* name = "half_kick";
   static constexpr Granularity granularity = Granularity::particles;
+  Movers movers = Movers::all;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
@@ -38,8 +71,31 @@ struct HalfKick {
     for (int d = 0; d < Dim; ++d) {
       const T* a = v.template get<fld::Acceleration>(d);
       T* u = v.template get<fld::Velocity>(d);
-      for (std::size_t i = first; i < last; ++i)
-        u[i] += half_dt * a[i];
+      for_movers(movers, v.template get<fld::PhaseTag>(), first, last,
+                 [&](std::size_t i) { u[i] += half_dt * a[i]; });
+    }
+  }
+};
+
+/// v += dt/2 a_fs for the solid's particles: the fluid's force on a sub-cycled solid, given at
+/// the fluid's step as the fluid's own half kicks are, so that fluid and solid take equal and
+/// opposite impulses (the outer level of r-RESPA, Tuckerman, Berne & Martyna 1992).
+template <kernels::Real T, int Dim>
+struct InterfaceKick {
+  using view_type =
+      kernels::View<T, Dim, In<fld::InterfaceAcceleration>, In<fld::PhaseTag>, Out<fld::Velocity>>;
+  static constexpr const char* name = "interface_kick";
+  static constexpr Granularity granularity = Granularity::particles;
+  template <class Cells>
+  void operator()(const view_type& v, const Cells& cells, CellBlock block,
+                  const StepInfo& info) const {
+    const auto [first, last] = particle_range(cells, block);
+    const T half_dt = T(0.5 * info.dt);
+    for (int d = 0; d < Dim; ++d) {
+      const T* a = v.template get<fld::InterfaceAcceleration>(d);
+      T* u = v.template get<fld::Velocity>(d);
+      for_movers(Movers::solid, v.template get<fld::PhaseTag>(), first, last,
+                 [&](std::size_t i) { u[i] += half_dt * a[i]; });
     }
   }
 };
@@ -47,9 +103,10 @@ struct HalfKick {
 /// r += dt/2 v (Eqs. 36, 38).
 template <kernels::Real T, int Dim>
 struct HalfDrift {
-  using view_type = kernels::View<T, Dim, In<fld::Velocity>, Out<fld::Position>>;
+  using view_type = kernels::View<T, Dim, In<fld::Velocity>, In<fld::PhaseTag>, Out<fld::Position>>;
   static constexpr const char* name = "half_drift";
   static constexpr Granularity granularity = Granularity::particles;
+  Movers movers = Movers::all;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
@@ -58,8 +115,8 @@ struct HalfDrift {
     for (int d = 0; d < Dim; ++d) {
       const T* u = v.template get<fld::Velocity>(d);
       T* x = v.template get<fld::Position>(d);
-      for (std::size_t i = first; i < last; ++i)
-        x[i] += half_dt * u[i];
+      for_movers(movers, v.template get<fld::PhaseTag>(), first, last,
+                 [&](std::size_t i) { x[i] += half_dt * u[i]; });
     }
   }
 };
@@ -67,9 +124,10 @@ struct HalfDrift {
 /// f += dt df/dt for every component (Eq. 37: density, deviatoric stress, nutrient).
 template <kernels::Real T, int Dim, class ValueTag, class RateTag>
 struct RateUpdate {
-  using view_type = kernels::View<T, Dim, In<RateTag>, Out<ValueTag>>;
+  using view_type = kernels::View<T, Dim, In<RateTag>, In<fld::PhaseTag>, Out<ValueTag>>;
   static constexpr const char* name = ValueTag::name;
   static constexpr Granularity granularity = Granularity::particles;
+  Movers movers = Movers::all;
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
@@ -78,8 +136,8 @@ struct RateUpdate {
     for (int c = 0; c < ValueTag::components(Dim); ++c) {
       const T* rate = v.template get<RateTag>(c);
       T* value = v.template get<ValueTag>(c);
-      for (std::size_t i = first; i < last; ++i)
-        value[i] += dt * rate[i];
+      for_movers(movers, v.template get<fld::PhaseTag>(), first, last,
+                 [&](std::size_t i) { value[i] += dt * rate[i]; });
     }
   }
 };
@@ -112,7 +170,8 @@ struct BodyForce {
   /// gradient, which pushes on a body's volume, so a solid of density rho_s takes
   /// rho_f / rho_s of the fluid's acceleration (1 when there is no fluid).
   double solid_drive_scale = 1;
-  T damping = 0; ///< zeta [1/s]
+  T damping = 0;               ///< zeta [1/s]
+  Movers movers = Movers::all; ///< which particles' acceleration this stage starts
 
   /// Fraction of g applied at time t.
   double ramp(double t) const {
@@ -147,12 +206,12 @@ struct BodyForce {
       // rho_h g_h; without the split the density is not read (a particle set for the
       // integrator alone may have none).
       const T weight_h = T(reference.density() * reference.gravity()[d]);
-      for (std::size_t i = first; i < last; ++i) {
+      for_movers(movers, phase, first, last, [&](std::size_t i) {
         if (phase[i] == std::uint8_t(kernels::Phase::wall))
-          continue;
+          return;
         const T g_i = phase[i] == std::uint8_t(kernels::Phase::biofilm) ? g_solid[d] : g_fluid[d];
         a[i] = (reference ? g_i - weight_h / rho[i] : g_i) - damping * vel[i];
-      }
+      });
     }
   }
 };

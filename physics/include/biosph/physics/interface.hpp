@@ -48,29 +48,33 @@ struct InterfaceForce {
       x = b.fluid * x;
     return c;
   }
+  bool replace = false; ///< a = the force (its own field) rather than a += the force
   void store(std::size_t a, const std::array<T, terms>& s) const {
     const T scale = T(facing.rest_density) / facing.density[a]; // m_w / m_s
     for (int d = 0; d < Dim; ++d)
-      acceleration[d][a] += scale * s[d];
+      acceleration[d][a] = (replace ? T(0) : acceleration[d][a]) + scale * s[d];
   }
 };
 
-template <kernels::Real T, int Dim>
+/// Target: Acceleration (the force adds to the solid's, one step for both), or
+/// InterfaceAcceleration (the force kept apart for a sub-cycled solid: graph/integrator.hpp).
+template <kernels::Real T, int Dim, class Target = fld::Acceleration>
 using InterfaceView =
     kernels::View<T, Dim, In<fld::Position>, In<fld::Mass>, In<fld::Density>, In<fld::Pressure>,
                   In<fld::InterfaceDensity>, In<fld::InterfacePressure>, In<fld::MirrorVelocity>,
-                  In<fld::PhaseTag>, Out<fld::Acceleration>>;
+                  In<fld::PhaseTag>, Out<Target>>;
 
-/// Adds the fluid's pressure (and, with `viscous`, viscous) force to the solids of `block`.
-template <kernels::Real T, int Dim>
+/// Adds the fluid's pressure (and, with `viscous`, viscous) force to the solids of `block`, or
+/// with Target = InterfaceAcceleration sets that field to it.
+template <kernels::Real T, int Dim, class Target>
 void interface_force(const kernels::CellList<T, Dim>& cells,
                      const kernels::SmoothingKernel<T, Dim>& kernel,
-                     const InterfaceView<T, Dim>& view, const FluidParams& fluid, bool viscous,
-                     kernels::Backend backend, CellBlock block);
+                     const InterfaceView<T, Dim, Target>& view, const FluidParams& fluid,
+                     bool viscous, kernels::Backend backend, CellBlock block);
 
-template <kernels::Real T, int Dim>
+template <kernels::Real T, int Dim, class Target = fld::Acceleration>
 struct InterfaceForceStage {
-  using view_type = InterfaceView<T, Dim>;
+  using view_type = InterfaceView<T, Dim, Target>;
   static constexpr const char* name = "interface_force";
   kernels::SmoothingKernel<T, Dim> kernel;
   FluidParams fluid;

@@ -622,10 +622,11 @@ struct SolidMomentum {
   }
 };
 
-/// a = 0 for particles with flag::prescribed: their velocity stays what it was set to.
-template <kernels::Real T, int Dim>
+/// a = 0 for particles with flag::prescribed: their velocity stays what it was set to. With
+/// Target = InterfaceAcceleration, the same for the fluid's force on a sub-cycled solid.
+template <kernels::Real T, int Dim, class Target = fld::Acceleration>
 struct PrescribedMotion {
-  using view_type = kernels::View<T, Dim, In<fld::Flags>, Out<fld::Acceleration>>;
+  using view_type = kernels::View<T, Dim, In<fld::Flags>, Out<Target>>;
   static constexpr const char* name = "prescribed_motion";
   static constexpr Granularity granularity = Granularity::particles;
   template <class Cells>
@@ -633,7 +634,7 @@ struct PrescribedMotion {
     const auto [first, last] = particle_range(cells, block);
     const std::uint8_t* flags = v.template get<fld::Flags>();
     for (int d = 0; d < Dim; ++d) {
-      T* a = v.template get<fld::Acceleration>(d);
+      T* a = v.template get<Target>(d);
       for (std::size_t i = first; i < last; ++i)
         if (flags[i] & kernels::flag::prescribed)
           a[i] = 0;
