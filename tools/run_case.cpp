@@ -619,9 +619,17 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
              std::to_string(buf.size()));
     for_each_field<T, Dim>(kernels::AllFields{}, [&](auto tag) {
       using Tag = decltype(tag);
-      for (int comp = 0; comp < Tag::components(Dim); ++comp)
-        restore_array(k, std::string(Tag::name) + "." + std::to_string(comp),
-                      buf.template span<Tag>(comp));
+      for (int comp = 0; comp < Tag::components(Dim); ++comp) {
+        const std::string name = std::string(Tag::name) + "." + std::to_string(comp);
+        // A checkpoint written before the solid could be sub-cycled (2026-12-21) has no
+        // interface_acceleration; nothing wrote it in those runs, so it goes on as zeros.
+        if (std::is_same_v<Tag, fld::InterfaceAcceleration> && !k.has_array(name)) {
+          const auto zeros = buf.template span<Tag>(comp);
+          std::fill(zeros.begin(), zeros.end(), T(0));
+          continue;
+        }
+        restore_array(k, name, buf.template span<Tag>(comp));
+      }
     });
     const auto& keys = k.array("cell_keys");
     std::vector<std::uint64_t> sorted(keys.count());

@@ -124,6 +124,9 @@ const CheckpointArray& Checkpoint::array(const std::string& name) const {
       return a;
   throw CheckpointError("checkpoint has no array '" + name + "'");
 }
+bool Checkpoint::has_array(const std::string& name) const {
+  return std::any_of(arrays.begin(), arrays.end(), [&](const auto& a) { return a.name == name; });
+}
 double Checkpoint::real(const std::string& name) const {
   const auto it = reals.find(name);
   if (it == reals.end())

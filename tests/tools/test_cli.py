@@ -9,7 +9,7 @@ shape) and the monitor CSV (header with units); bad command lines and broken cas
 with the file and key named; an unwritable output directory exits 1 naming the path; SIGINT
 stops a run with exit 130 after writing the state at the interrupt and a checkpoint; a run to
 2T equals a run to T, checkpoint, resume to 2T bit for bit; damaged, truncated and foreign
-checkpoints are refused with exit 2.
+checkpoints are refused with exit 2; a checkpoint from before interface_acceleration resumes.
 """
 import csv
 import glob
@@ -36,6 +36,48 @@ def read_monitor(path):
     with open(path) as f:
         rows = list(csv.reader(f))
     return rows, [h.split(" [")[0] for h in rows[0]]
+
+
+def checkpoint_checksum(f):
+    """io/src/checkpoint.cpp's FNV-1a over a checkpoint's text, reals, counts and arrays."""
+    h = 1469598103934665603
+    def mix(data):
+        nonlocal h
+        for b in data:
+            h = ((h ^ b) * 1099511628211) & 0xFFFFFFFFFFFFFFFF
+    g = f["checkpoint"]
+    attrs = {k: g.attrs[k] for k in g.attrs}
+    def values(prefix):
+        return sorted((k[len(prefix):], v) for k, v in attrs.items() if k.startswith(prefix))
+    for k, v in values("text:"):
+        text = v.decode() if isinstance(v, bytes) else str(v)
+        mix(k.encode())
+        mix(text.split("\0")[0].encode())
+    for k, v in values("real:"):
+        mix(k.encode())
+        mix(np.float64(v).tobytes())
+    for k, v in values("count:"):
+        mix(k.encode())
+        mix(np.uint64(v).tobytes())
+    types = {np.dtype("float32"): 0, np.dtype("float64"): 1, np.dtype("uint8"): 2,
+             np.dtype("uint64"): 3}
+    arrays = g["arrays"]
+    for name in sorted(arrays):
+        data = arrays[name][()]
+        mix(name.encode())
+        mix(bytes([types[data.dtype]]))
+        mix(data.astype(data.dtype.newbyteorder("<")).tobytes())
+    return h
+
+
+def without_field(path, prefix):
+    """Deletes a checkpoint's arrays named prefix* and re-signs it, as an older build wrote it."""
+    with h5py.File(path, "r+") as f:
+        check(checkpoint_checksum(f) == int(f["checkpoint"].attrs["checksum"]),
+              "the test's copy of the checkpoint checksum agrees with the file's")
+        for name in [n for n in f["checkpoint/arrays"] if n.startswith(prefix)]:
+            del f["checkpoint/arrays"][name]
+        f["checkpoint"].attrs["checksum"] = np.uint64(checkpoint_checksum(f))
 
 
 def main():
@@ -281,6 +323,21 @@ def main():
     with open(os.path.join(direct, "poiseuille.xdmf")) as fa, \
             open(os.path.join(split, "poiseuille.xdmf")) as fb:
         check(fa.read() == fb.read(), "the XDMF series continues as if never stopped")
+    # a checkpoint from before interface_acceleration (2026-12-21) resumes, the field as the
+    # zeros it was, and ends at 2T as the direct run, bit for bit
+    before = os.path.join(a.work, "before_sub_cycle")
+    run([exe, "run", case, "--out", before, "--set", "run.end_time=0.045"])
+    before_chk = os.path.join(before, "poiseuille_checkpoint.h5")
+    without_field(before_chk, "interface_acceleration.")
+    r = run([exe, "run", case, "--out", before, "--set", "run.end_time=0.09", "--resume",
+             before_chk])
+    check(r.returncode == 0, "a checkpoint without interface_acceleration resumes: " +
+          (r.stderr.strip()[-160:] or "ok"))
+    with h5py.File(os.path.join(direct, "poiseuille_checkpoint.h5"), "r") as fa, \
+            h5py.File(before_chk, "r") as fb:
+        ga, gb = fa["checkpoint/arrays"], fb["checkpoint/arrays"]
+        same = set(ga) == set(gb) and all(np.array_equal(ga[k][()], gb[k][()]) for k in ga)
+        check(same, "... and ends at 2T as the direct run, bit for bit")
     # output.* may change on resume: a new snapshot and checkpoint interval (the first run had
     # none) restart on their own multiples after T
     resched = os.path.join(a.work, "resched")

@@ -47,6 +47,7 @@ struct Checkpoint {
 
   /// The array `name`, or a CheckpointError naming it.
   const CheckpointArray& array(const std::string& name) const;
+  bool has_array(const std::string& name) const;
   double real(const std::string& name) const;
   std::uint64_t count(const std::string& name) const;
   const std::string& string(const std::string& name) const;
