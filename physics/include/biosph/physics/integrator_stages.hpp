@@ -55,6 +55,21 @@ void for_movers(Movers movers, const std::uint8_t* phase, std::size_t first, std
   }
 }
 
+/// value += factor * rate, every component, for the particles of `block` that `movers`
+/// selects: the one loop of the kicks, drifts and updates below.
+template <class ValueTag, class RateTag, class View, class Cells>
+void advance(const View& v, const Cells& cells, CellBlock block, double factor, Movers movers) {
+  using T = typename View::real_type;
+  const auto [first, last] = particle_range(cells, block);
+  const T f = T(factor);
+  for (int c = 0; c < ValueTag::components(View::dim); ++c) {
+    const T* rate = v.template get<RateTag>(c);
+    T* value = v.template get<ValueTag>(c);
+    for_movers(movers, v.template get<fld::PhaseTag>(), first, last,
+               [&](std::size_t i) { value[i] += f * rate[i]; });
+  }
+}
+
 /// v += dt/2 a (Eqs. 35, 39).
 template <kernels::Real T, int Dim>
 struct HalfKick {
@@ -66,14 +81,7 @@ struct HalfKick {
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
-    const auto [first, last] = particle_range(cells, block);
-    const T half_dt = T(0.5 * info.dt);
-    for (int d = 0; d < Dim; ++d) {
-      const T* a = v.template get<fld::Acceleration>(d);
-      T* u = v.template get<fld::Velocity>(d);
-      for_movers(movers, v.template get<fld::PhaseTag>(), first, last,
-                 [&](std::size_t i) { u[i] += half_dt * a[i]; });
-    }
+    advance<fld::Velocity, fld::Acceleration>(v, cells, block, 0.5 * info.dt, movers);
   }
 };
 
@@ -89,14 +97,8 @@ struct InterfaceKick {
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
-    const auto [first, last] = particle_range(cells, block);
-    const T half_dt = T(0.5 * info.dt);
-    for (int d = 0; d < Dim; ++d) {
-      const T* a = v.template get<fld::InterfaceAcceleration>(d);
-      T* u = v.template get<fld::Velocity>(d);
-      for_movers(Movers::solid, v.template get<fld::PhaseTag>(), first, last,
-                 [&](std::size_t i) { u[i] += half_dt * a[i]; });
-    }
+    advance<fld::Velocity, fld::InterfaceAcceleration>(v, cells, block, 0.5 * info.dt,
+                                                       Movers::solid);
   }
 };
 
@@ -110,14 +112,7 @@ struct HalfDrift {
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
-    const auto [first, last] = particle_range(cells, block);
-    const T half_dt = T(0.5 * info.dt);
-    for (int d = 0; d < Dim; ++d) {
-      const T* u = v.template get<fld::Velocity>(d);
-      T* x = v.template get<fld::Position>(d);
-      for_movers(movers, v.template get<fld::PhaseTag>(), first, last,
-                 [&](std::size_t i) { x[i] += half_dt * u[i]; });
-    }
+    advance<fld::Position, fld::Velocity>(v, cells, block, 0.5 * info.dt, movers);
   }
 };
 
@@ -131,14 +126,7 @@ struct RateUpdate {
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
-    const auto [first, last] = particle_range(cells, block);
-    const T dt = T(info.dt);
-    for (int c = 0; c < ValueTag::components(Dim); ++c) {
-      const T* rate = v.template get<RateTag>(c);
-      T* value = v.template get<ValueTag>(c);
-      for_movers(movers, v.template get<fld::PhaseTag>(), first, last,
-                 [&](std::size_t i) { value[i] += dt * rate[i]; });
-    }
+    advance<ValueTag, RateTag>(v, cells, block, info.dt, movers);
   }
 };
 
