@@ -5,6 +5,7 @@
 #include "biosph/graph/coupled_model.hpp"
 #include "biosph/physics/geometry.hpp"
 #include "biosph/physics/hydrostatic.hpp"
+#include "support/apart_scene.hpp"
 
 #include <doctest/doctest.h>
 
@@ -219,29 +220,12 @@ TEST_CASE("fluid-solid box, the solid sub-cycled: the interface force is kept ap
 
 TEST_CASE("a sub-cycled solid apart from the fluid: m substeps in a fluid step are m steps of "
           "the solid alone, and the fluid's step is its own") {
-  // A fluid box on a wall under gravity and, far from it, a free pre-stressed solid block (as
-  // test_solid.cpp's "apart" test). Re-sorting before every pass makes the order depend on the
+  // A fluid box on a wall under gravity and, far from it, a free pre-stressed solid block (the
+  // scene of support/apart_scene.hpp). Re-sorting before every pass makes the order depend on the
   // positions only, so each phase must come out bit for bit as it does alone: the fluid after
   // 40 steps of dt, the solid after 160 of dt / 4.
   const double dx = 0.01, dt = 2e-5;
   const unsigned m = 4;
-  auto build = [&](bool fluid, bool solid, ParticleBuffer<double, 2>& buf) {
-    physics::ParticleSet<double, 2> set;
-    if (fluid) {
-      set.add_box({0, 0}, {0.1, 0.1}, dx, Phase::fluid, 1000);
-      set.add_walls({0, 0}, {0.1, 0.1}, dx, 3, {{false, true}, {false, false}}, 1000);
-    }
-    if (solid)
-      set.add_box({0.5, 0.2}, {0.6, 0.3}, dx, Phase::biofilm, 1000);
-    set.write(buf);
-    double k = 0;
-    for (std::size_t i = 0; i < buf.size(); ++i)
-      if (buf.span<field::PhaseTag>()[i] == std::uint8_t(Phase::biofilm)) {
-        buf.span<field::Velocity>(0)[i] = 1e-3 * std::sin(k);
-        buf.span<field::Stress>(2)[i] = 50 * std::cos(k);
-        k += 1;
-      }
-  };
   graph::CoupledModel<double, 2> cm;
   cm.fluid.rho0 = 1000;
   cm.fluid.dynamic_viscosity = 1e-2;
@@ -268,45 +252,21 @@ TEST_CASE("a sub-cycled solid apart from the fluid: m substeps in a fluid step a
     }
   };
   ParticleBuffer<double, 2> both, fluid_only, solid_only;
-  build(true, true, both);
-  build(true, false, fluid_only);
-  build(false, true, solid_only);
+  test::build_apart_scene(true, true, dx, both);
+  test::build_apart_scene(true, false, dx, fluid_only);
+  test::build_apart_scene(false, true, dx, solid_only);
   run(both, cm, 40, dt, m);
   run(fluid_only, cm.fluid_model(), 40, dt, 1);
   auto sm = cm.solid_model();
   sm.with_guard = true;
   run(solid_only, sm, 40 * int(m), dt / m, 1);
-  auto by_id = [](ParticleBuffer<double, 2>& b, std::uint64_t id) {
-    for (std::size_t i = 0; i < b.size(); ++i)
-      if (b.span<field::Id>()[i] == id)
-        return i;
-    return b.size();
-  };
-  const std::size_t nf = fluid_only.size();
-  double worst_fluid = 0, worst_solid = 0, moved = 0;
-  for (std::uint64_t id = 0; id < both.size(); ++id) {
-    const std::size_t i = by_id(both, id);
-    auto& other = id < nf ? fluid_only : solid_only;
-    const std::size_t j = by_id(other, id < nf ? id : id - nf);
-    REQUIRE(j < other.size());
-    double& worst = id < nf ? worst_fluid : worst_solid;
-    for (int d = 0; d < 2; ++d) {
-      worst = std::max(
-          worst, std::abs(both.span<field::Position>(d)[i] - other.span<field::Position>(d)[j]));
-      worst = std::max(
-          worst, std::abs(both.span<field::Velocity>(d)[i] - other.span<field::Velocity>(d)[j]));
-    }
-    for (int c = 0; c < 3; ++c)
-      worst_solid = std::max(
-          worst_solid, std::abs(both.span<field::Stress>(c)[i] - other.span<field::Stress>(c)[j]));
-    if (id >= nf)
-      moved = std::max(moved, std::abs(both.span<field::Velocity>(1)[i]));
-  }
-  MESSAGE("sub-cycled against alone: largest difference, fluid " << worst_fluid << ", solid "
-                                                                 << worst_solid);
-  CHECK(moved > 1e-3); // the solid fell (g t = 7.8e-3 m/s): something to compare
-  CHECK(worst_fluid == 0.0);
-  CHECK(worst_solid == 0.0);
+  const auto diff = test::compare_apart(both, fluid_only, solid_only);
+  MESSAGE("sub-cycled against alone: largest difference, fluid " << diff.fluid << ", solid "
+                                                                 << diff.solid);
+  CHECK(diff.matched);
+  CHECK(diff.solid_speed > 1e-3); // the solid fell (g t = 7.8e-3 m/s): something to compare
+  CHECK(diff.fluid == 0.0);
+  CHECK(diff.solid == 0.0);
 }
 
 namespace {

@@ -5,6 +5,7 @@
 #include "biosph/graph/fluid_model.hpp"
 #include "biosph/graph/solid_model.hpp"
 #include "biosph/physics/geometry.hpp"
+#include "support/apart_scene.hpp"
 
 #include <doctest/doctest.h>
 
@@ -555,23 +556,6 @@ TEST_CASE("fluid and solid stages in one graph: apart, each evolves as it does a
   // With no pair between them, one graph holding both models must give what each gives on
   // its own (re-sorting before every pass, so the order depends on positions only).
   const double dx = 0.01;
-  auto build = [&](bool fluid, bool solid, ParticleBuffer<double, 2>& buf) {
-    physics::ParticleSet<double, 2> set;
-    if (fluid) {
-      set.add_box({0, 0}, {0.1, 0.1}, dx, Phase::fluid, 1000);
-      set.add_walls({0, 0}, {0.1, 0.1}, dx, 3, {{false, true}, {false, false}}, 1000);
-    }
-    if (solid)
-      set.add_box({0.5, 0.2}, {0.6, 0.3}, dx, Phase::biofilm, 1000);
-    set.write(buf);
-    double k = 0; // the solid's own particle count, the same with or without the fluid
-    for (std::size_t i = 0; i < buf.size(); ++i)
-      if (buf.span<field::PhaseTag>()[i] == std::uint8_t(Phase::biofilm)) {
-        buf.span<field::Velocity>(0)[i] = 1e-3 * std::sin(k);
-        buf.span<field::Stress>(2)[i] = 50 * std::cos(k);
-        k += 1;
-      }
-  };
   graph::FluidModel<double, 2> fm;
   fm.fluid.rho0 = 1000;
   fm.fluid.dynamic_viscosity = 1e-2;
@@ -588,7 +572,7 @@ TEST_CASE("fluid and solid stages in one graph: apart, each evolves as it does a
   grid.upper = {1.0, 1.0};
   grid.cutoff = fm.cutoff();
   auto run = [&](bool fluid, bool solid, ParticleBuffer<double, 2>& buf) {
-    build(fluid, solid, buf);
+    test::build_apart_scene(fluid, solid, dx, buf);
     CellList<double, 2> cells(grid);
     auto settings = solid ? sm.integrator_settings() : fm.integrator_settings();
     graph::VelocityVerlet<double, 2> vv(buf, cells, settings);
@@ -610,30 +594,13 @@ TEST_CASE("fluid and solid stages in one graph: apart, each evolves as it does a
   run(false, true, solid_only);
   CHECK(waves.find("continuity") != std::string::npos);
   CHECK(waves.find("solid_rates") != std::string::npos);
-  // match particles by id: fluid and walls come first in `both` (as in `fluid_only`), the
-  // solid after them (ids shifted by the fluid set's size against `solid_only`)
-  auto by_id = [](ParticleBuffer<double, 2>& b, std::uint64_t id) {
-    for (std::size_t i = 0; i < b.size(); ++i)
-      if (b.span<field::Id>()[i] == id)
-        return i;
-    return b.size();
-  };
-  const std::size_t nf = fluid_only.size();
-  double worst = 0;
-  for (std::uint64_t id = 0; id < both.size(); ++id) {
-    const std::size_t i = by_id(both, id);
-    auto& other = id < nf ? fluid_only : solid_only;
-    const std::size_t j = by_id(other, id < nf ? id : id - nf);
-    REQUIRE(j < other.size());
-    for (int d = 0; d < 2; ++d) {
-      worst = std::max(
-          worst, std::abs(both.span<field::Position>(d)[i] - other.span<field::Position>(d)[j]));
-      worst = std::max(
-          worst, std::abs(both.span<field::Velocity>(d)[i] - other.span<field::Velocity>(d)[j]));
-    }
-  }
-  MESSAGE("one graph against two: largest position/velocity difference " << worst);
-  CHECK(worst == 0.0);
+  const auto diff = test::compare_apart(both, fluid_only, solid_only);
+  MESSAGE("one graph against two: largest difference, fluid " << diff.fluid << ", solid "
+                                                              << diff.solid);
+  CHECK(diff.matched);
+  CHECK(diff.solid_speed > 1e-3); // the solid fell (g t = 7.8e-3 m/s): something to compare
+  CHECK(diff.fluid == 0.0);
+  CHECK(diff.solid == 0.0);
 }
 
 // The corrected velocity gradient L M^-1 on a plate 8 particles thick: exact for a linear field
