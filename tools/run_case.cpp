@@ -363,6 +363,16 @@ std::vector<io::SnapshotField> snapshot_fields(const kernels::ParticleBuffer<T, 
   return out;
 }
 
+/// d, a difference of coordinates along axis a, folded to its nearest periodic image (unchanged on
+/// an axis that is not periodic).
+template <class T, int Dim>
+double nearest_image(const kernels::GridSpec<T, Dim>& grid, int a, double d) {
+  if (!grid.periodic[a])
+    return d;
+  const double len = double(grid.upper[a] - grid.lower[a]);
+  return d - len * std::round(d / len);
+}
+
 // --- probes: Shepard-normalised SPH interpolation of the fluid at a point ----------------------
 //   f(x) = sum_b V_b f_b W(x - x_b) / sum_b V_b W(x - x_b)   over fluid particles b
 // (MODEL.md sec. 3, Eq. 2, normalised so that a constant is reproduced next to walls and free
@@ -388,11 +398,8 @@ probe_sample(const kernels::ParticleBuffer<T, Dim>& buf, const kernels::Smoothin
       continue;
     double r2 = 0;
     for (int a = 0; a < Dim; ++a) {
-      double d = x[a] - double(buf.template span<fld::Position>(a)[b]);
-      if (grid.periodic[a]) {
-        const double len = double(grid.upper[a] - grid.lower[a]);
-        d -= len * std::round(d / len);
-      }
+      const double d =
+          nearest_image(grid, a, x[a] - double(buf.template span<fld::Position>(a)[b]));
       r2 += d * d;
     }
     if (r2 >= support2)
@@ -735,7 +742,9 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
         vmax_biofilm = std::max(vmax_biofilm, std::sqrt(v2));
       if (tip && buf.template span<fld::Id>()[i] == tip->id)
         for (int a = 0; a < Dim; ++a)
-          tip_displacement[a] = double(buf.template span<fld::Position>(a)[i]) - tip->start[a];
+          // the nearest image: a tip that crosses a periodic face has not moved by the period
+          tip_displacement[a] = nearest_image(
+              s.grid, a, double(buf.template span<fld::Position>(a)[i]) - tip->start[a]);
     }
     double tip_speed = std::numeric_limits<double>::quiet_NaN(), moved2 = 0;
     if (vv.time() > last_tip_time) {

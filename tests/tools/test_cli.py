@@ -192,6 +192,43 @@ def main():
     check(spans and all(span / k * (1 - 1e-9) <= d and (k - 1) * d < span * (1 + 1e-9)
                         for span, k, d in spans),
           f"the monitor's dt is the rule's step, not the shortened last one: {spans}")
+    # a tip that crosses a periodic face: a free block gliding at 1 m/s along the periodic x
+    # of a 0.1 m box crosses x = 0.1 at t = 0.015 s; its displacement goes on as 1 m/s * t
+    # (the nearest image) and its speed stays 1 m/s (the old monitor jumped by the period)
+    drift = os.path.join(a.work, "drift.toml")
+    open(drift, "w").write("""[case]
+name = "drift"
+dimension = 2
+[domain]
+lower = [0.0, 0.0]
+upper = [0.1, 0.05]
+periodic = [true, false]
+[resolution]
+dx = 0.005
+[solid]
+density = 1000.0
+youngs_modulus = 1.0e4
+[[geometry]]
+type = "box"
+phase = "biofilm"
+lower = [0.07, 0.01]
+upper = [0.09, 0.03]
+velocity = [1.0, 0.0]
+[run]
+end_time = 0.04
+[output]
+every = 0.04
+monitor_every = 0.01
+""")
+    r = run([exe, "run", drift, "--out", os.path.join(a.work, "drift")])
+    rows, names = read_monitor(os.path.join(a.work, "drift", "drift_monitor.csv"))
+    col = {n: np.array([float(row[names.index(n)]) for row in rows[1:]])
+           for n in ("time", "tip_displacement_x", "tip_speed")}
+    check(r.returncode == 0 and len(col["time"]) == 5
+          and np.allclose(col["tip_displacement_x"], col["time"], rtol=0, atol=1e-12)
+          and np.allclose(col["tip_speed"][1:], 1.0, rtol=1e-10, atol=0),
+          f"a tip across a periodic face: displacement {col['tip_displacement_x']}, speed "
+          f"{col['tip_speed']}")
 
     # the hydrostatic split changes what the sums carry, not what the user reads: the
     # snapshots hold the full pressure, at t = 0 the same as without the split, and after 1 ms
