@@ -78,6 +78,33 @@ struct Box {
            std::hypot(buf.span<field::Velocity>(0)[i], buf.span<field::Velocity>(1)[i]);
     return s;
   }
+  /// The total force along d on one phase, sum m a_d, with a from Acceleration or from another
+  /// per-particle acceleration field (Tag).
+  template <class Tag = field::Acceleration>
+  double force(Phase p, int d) const {
+    return sum_over(
+        buf, p, [&](std::size_t i) { return buf.span<field::Mass>()[i] * buf.span<Tag>(d)[i]; });
+  }
+  /// sum m |a_d| over one phase: the size of the terms round-off is relative to.
+  double force_magnitude(Phase p, int d) const {
+    return sum_over(buf, p, [&](std::size_t i) {
+      return buf.span<field::Mass>()[i] * std::abs(buf.span<field::Acceleration>(d)[i]);
+    });
+  }
+  /// Takes `steps` steps of dt (with `substeps` for a sub-cycled solid) and checks that the
+  /// total momentum moved by less than 1e-12 of sum m|v| on both axes.
+  void check_momentum_conserved(graph::VelocityVerlet<double, 2>& vv, int steps, double dt,
+                                unsigned substeps = 1) {
+    const double p0[2] = {momentum(0), momentum(1)}, scale = momentum_scale();
+    for (int k = 0; k < steps; ++k)
+      vv.step(dt, substeps);
+    CHECK(vv.rebuilds() > 1);
+    for (int d = 0; d < 2; ++d) {
+      MESSAGE("momentum drift, axis " << d << ": " << (momentum(d) - p0[d]) / scale
+                                      << " of sum m|v|");
+      CHECK(std::abs(momentum(d) - p0[d]) < 1e-12 * scale);
+    }
+  }
 };
 
 } // namespace
@@ -105,34 +132,15 @@ TEST_CASE("fluid-solid box: the force on the solid is minus the force on the flu
     // a^0 without gravity: fluid-fluid and solid-solid pair forces cancel within each phase,
     // so what is left of each phase's total force is the interface force.
     for (int d = 0; d < 2; ++d) {
-      auto force = [&](Phase p) {
-        return sum_over(buf, p, [&](std::size_t i) {
-          return buf.span<field::Mass>()[i] * buf.span<field::Acceleration>(d)[i];
-        });
-      };
-      auto magnitude = [&](Phase p) {
-        return sum_over(buf, p, [&](std::size_t i) {
-          return buf.span<field::Mass>()[i] * std::abs(buf.span<field::Acceleration>(d)[i]);
-        });
-      };
-      const double on_fluid = force(Phase::fluid), on_solid = force(Phase::biofilm);
+      const double on_fluid = box.force(Phase::fluid, d), on_solid = box.force(Phase::biofilm, d);
+      const double solid_scale = box.force_magnitude(Phase::biofilm, d);
+      const double scale = box.force_magnitude(Phase::fluid, d) + solid_scale;
       MESSAGE("axis " << d << ": force on solid " << on_solid << " N/m, on fluid " << on_fluid
-                      << ", sum m|a| " << magnitude(Phase::fluid) + magnitude(Phase::biofilm));
-      CHECK(std::abs(on_solid) > 1e-3 * magnitude(Phase::biofilm)); // a force to balance
-      CHECK(std::abs(on_solid + on_fluid) <
-            1e-12 * (magnitude(Phase::fluid) + magnitude(Phase::biofilm)));
+                      << ", sum m|a| " << scale);
+      CHECK(std::abs(on_solid) > 1e-3 * solid_scale); // a force to balance
+      CHECK(std::abs(on_solid + on_fluid) < 1e-12 * scale);
     }
-
-    const double p0[2] = {box.momentum(0), box.momentum(1)}, scale = box.momentum_scale();
-    const double dt = 0.5 * vv.suggest_dt(box.model.time_step_rule());
-    for (int k = 0; k < 200; ++k)
-      vv.step(dt);
-    CHECK(vv.rebuilds() > 1);
-    for (int d = 0; d < 2; ++d) {
-      MESSAGE("momentum drift, axis " << d << ": " << (box.momentum(d) - p0[d]) / scale
-                                      << " of sum m|v|");
-      CHECK(std::abs(box.momentum(d) - p0[d]) < 1e-12 * scale);
-    }
+    box.check_momentum_conserved(vv, 200, 0.5 * vv.suggest_dt(box.model.time_step_rule()));
   }
 }
 
@@ -166,36 +174,19 @@ TEST_CASE("fluid-solid box, the solid sub-cycled: the interface force is kept ap
   box.model.install(vv, box.grid);
   vv.initialise();
   for (int d = 0; d < 2; ++d) {
-    auto force = [&](Phase p, auto tag) {
-      return sum_over(buf, p, [&](std::size_t i) {
-        return buf.span<field::Mass>()[i] * buf.span<decltype(tag)>(d)[i];
-      });
-    };
-    auto magnitude = [&](Phase p) {
-      return sum_over(buf, p, [&](std::size_t i) {
-        return buf.span<field::Mass>()[i] * std::abs(buf.span<field::Acceleration>(d)[i]);
-      });
-    };
-    const double scale = magnitude(Phase::fluid) + magnitude(Phase::biofilm);
-    const double on_solid = force(Phase::biofilm, field::InterfaceAcceleration{});
-    const double on_fluid = force(Phase::fluid, field::Acceleration{});
-    const double solid_own = force(Phase::biofilm, field::Acceleration{});
+    const double solid_scale = box.force_magnitude(Phase::biofilm, d);
+    const double scale = box.force_magnitude(Phase::fluid, d) + solid_scale;
+    const double on_solid = box.force<field::InterfaceAcceleration>(Phase::biofilm, d);
+    const double on_fluid = box.force(Phase::fluid, d);
+    const double solid_own = box.force(Phase::biofilm, d);
     MESSAGE("axis " << d << ": interface force on solid " << on_solid << " N/m, on fluid "
                     << on_fluid << ", the solid's own forces " << solid_own);
-    CHECK(std::abs(on_solid) > 1e-3 * magnitude(Phase::biofilm));
+    CHECK(std::abs(on_solid) > 1e-3 * solid_scale);
     CHECK(std::abs(on_solid + on_fluid) < 1e-12 * scale);
     CHECK(std::abs(solid_own) < 1e-12 * scale); // solid-solid pairs cancel
   }
-  const double p0[2] = {box.momentum(0), box.momentum(1)}, scale = box.momentum_scale();
   const double dt = 0.5 * vv.suggest_dt(box.model.fluid_time_step_rule());
-  for (int k = 0; k < 200; ++k)
-    vv.step(dt, 3);
-  CHECK(vv.rebuilds() > 1);
-  for (int d = 0; d < 2; ++d) {
-    MESSAGE("momentum drift, axis " << d << ": " << (box.momentum(d) - p0[d]) / scale
-                                    << " of sum m|v|");
-    CHECK(std::abs(box.momentum(d) - p0[d]) < 1e-12 * scale);
-  }
+  box.check_momentum_conserved(vv, 200, dt, 3);
   CHECK_THROWS_AS(vv.step(dt, 0), std::invalid_argument);
 
   // a continuation from the integrator's state (as from a checkpoint) takes the same steps:
