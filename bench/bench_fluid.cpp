@@ -16,7 +16,8 @@
 // <skip_empty|every_batch>; counter particles_per_second. The shipped evaluator skips empty
 // batches in 3D, not in 2D. fluid_momentum_pass/double/2d/jittered/each_pair_once times a
 // prototype that visits each pair once (below), checked against the shipped pass first
-// (counter difference_to_gather: the largest difference over the largest |a|).
+// (counter difference_to_gather: the largest difference over the largest |a|), and
+// continuity_pass/double/2d/jittered/<gather|each_pair_once> the same for the continuity pass.
 
 #include "biosph/graph/fluid_model.hpp"
 #include "biosph/kernels/operators.hpp"
@@ -86,13 +87,13 @@ struct OtherSkip : Eval {
 /// A periodic box of n^Dim fluid particles, h = 1.5 dx (Wendland C2), skin 0.1 dx as in the
 /// example 3.1 case, random densities, pressures, masses and velocities, sorted into its cells.
 template <int Dim>
-struct MomentumBox {
+struct FluidBox {
   using T = double;
   SmoothingKernel<T, Dim> kernel =
       SmoothingKernel<T, Dim>::from_spacing(1, 1.5, KernelShape::wendland_c2);
   ParticleBuffer<T, Dim> buf;
   CellList<T, Dim> cells;
-  MomentumBox(int n, bool jittered)
+  FluidBox(int n, bool jittered)
       : cells(grid(n, kernel)) {
     std::size_t count = 1;
     for (int a = 0; a < Dim; ++a)
@@ -106,6 +107,7 @@ struct MomentumBox {
         const T jitter = jittered ? T(0.3) * u(rng) : T(0);
         buf.template span<field::Position>(a)[k] = T(rest % std::size_t(n)) + T(0.5) + jitter;
         buf.template span<field::MirrorVelocity>(a)[k] = T(1e-3) * u(rng);
+        buf.template span<field::Velocity>(a)[k] = buf.template span<field::MirrorVelocity>(a)[k];
       }
       buf.template span<field::Mass>()[k] = T(1000) * (1 + T(0.1) * u(rng));
       buf.template span<field::Density>()[k] = T(1000) * (1 + T(1e-3) * u(rng));
@@ -141,6 +143,22 @@ struct MomentumBox {
     eval.eps = T(0.01) * kernel.h() * kernel.h();
     return eval;
   }
+  auto continuity_view() {
+    return buf.template view<In<field::Position>, In<field::Velocity>, In<field::Mass>,
+                             In<field::Density>, In<field::PhaseTag>, Out<field::DensityRate>>();
+  }
+  physics::FluidContinuityRate<T, Dim> continuity() {
+    const auto v = continuity_view();
+    physics::FluidContinuityRate<T, Dim> eval;
+    eval.velocity = v.template get_all<field::Velocity>();
+    eval.mass = v.template get<field::Mass>();
+    eval.density_rate = v.template get<field::DensityRate>();
+    eval.facing.mass = eval.mass;
+    eval.facing.density = v.template get<field::Density>();
+    eval.facing.phase = v.template get<field::PhaseTag>();
+    eval.facing.rest_density = 1000;
+    return eval;
+  }
   void gather(const physics::FluidMomentum<T, Dim>& eval) {
     kernels::run_gather_pass<xsimd::default_arch>(cells, kernel, view(), eval, Backend::simd,
                                                   kernels::all_cells(cells));
@@ -149,7 +167,7 @@ struct MomentumBox {
 
 template <int Dim, bool skip>
 void momentum_pass(benchmark::State& state, int n, bool jittered) {
-  MomentumBox<Dim> box(n, jittered);
+  FluidBox<Dim> box(n, jittered);
   using Shipped = physics::FluidMomentum<double, Dim>;
   using Eval = std::conditional_t<kernels::skips_empty_batches<Shipped>() == skip, Shipped,
                                   OtherSkip<Shipped>>;
@@ -219,7 +237,7 @@ void momentum_each_pair_once(const CellList<double, 2>& cells, const PositionArr
 
 /// The prototype on the jittered 2D box, checked against the shipped gather pass first.
 void momentum_pass_each_pair_once(benchmark::State& state, int n) {
-  MomentumBox<2> box(n, true);
+  FluidBox<2> box(n, true);
   const auto eval = box.evaluator<physics::FluidMomentum<double, 2>>();
   const std::size_t count = box.buf.size();
   std::vector<double> ax(count + 8), ay(count + 8);
@@ -249,6 +267,83 @@ void momentum_pass_each_pair_once(benchmark::State& state, int n) {
   state.SetLabel(kernels::simd_arch_name());
 }
 
+/// Continuity (Eq. 12) each pair once: with g = F (v_a - v_b) . r_ab, a gains m_b g and b gains
+/// m_a g (grad_b W_ba = -grad_a W_ab and v_ba = -v_ab: the same sign). As the momentum prototype.
+template <KernelShape Shape>
+void continuity_each_pair_once(const CellList<double, 2>& cells, const PositionArrays<double, 2>& x,
+                               const ShapedKernel<Shape, double, 2>& kernel,
+                               const physics::FluidContinuityRate<double, 2>& eval, double* rate,
+                               std::size_t n) {
+  using T = double;
+  using B = xsimd::batch<T, xsimd::default_arch>;
+  constexpr std::size_t L = B::size;
+  const B iota = lane_iota<B>();
+  const Broadcast<B> broadcast;
+  const Consecutive<B> consecutive;
+  std::fill(rate, rate + n + L, T(0));
+  for (std::size_t k = 0; k < cells.cell_count(); ++k) {
+    const auto [first, last] = cells.cell_particles(k);
+    for (std::size_t a = first; a < last; ++a) {
+      const auto sa = eval.load(a, broadcast);
+      B acc(T(0));
+      for (const auto& range : cells.neighbour_ranges(k)) {
+        if (range.end <= a + 1)
+          continue;
+        const std::array<B, 2> xa{B(x[0][a] - range.shift[0]), B(x[1][a] - range.shift[1])};
+        for (std::size_t b = std::max<std::size_t>(range.begin, a + 1); b < range.end; b += L) {
+          auto p = detail::pair_geometry<B, 2, Consecutive<B>, T>(xa, x, b, consecutive);
+          detail::evaluate_kernel<KernelTerms::gradient>(p, kernel);
+          const auto sb = eval.load(b, consecutive);
+          const B f = select(iota < B(T(range.end - b)), p.f, B(T(0)));
+          const B g = f * ((sa.v[0] - sb.v[0]) * p.r[0] + (sa.v[1] - sb.v[1]) * p.r[1]);
+          acc += sb.m * g;
+          (B::load_unaligned(rate + b) + sa.m * g).store_unaligned(rate + b);
+        }
+      }
+      rate[a] += horizontal_sum(acc);
+    }
+  }
+}
+
+/// The continuity pass on the jittered 2D box: the shipped gather (`gather`) or the prototype
+/// (`each_pair_once`, checked against the gather first).
+void continuity_pass(benchmark::State& state, int n, bool once) {
+  FluidBox<2> box(n, true);
+  const auto view = box.continuity_view();
+  const auto eval = box.continuity();
+  const auto x = view.template get_all<field::Position>();
+  const std::size_t count = box.buf.size();
+  std::vector<double> rate(count + 8);
+  auto gather = [&] {
+    kernels::run_gather_pass<xsimd::default_arch>(box.cells, box.kernel, view, eval, Backend::simd,
+                                                  kernels::all_cells(box.cells));
+  };
+  auto each_pair_once = [&] {
+    with_shape(box.kernel, [&](const auto& shaped) {
+      continuity_each_pair_once(box.cells, x, shaped, eval, rate.data(), count);
+    });
+  };
+  if (once) {
+    gather();
+    each_pair_once();
+    double worst = 0, largest = 0;
+    for (std::size_t i = 0; i < count; ++i) {
+      largest = std::max(largest, std::abs(eval.density_rate[i]));
+      worst = std::max(worst, std::abs(eval.density_rate[i] - rate[i]));
+    }
+    if (!(worst <= 1e-12 * largest)) {
+      state.SkipWithError("each pair once differs from the gather pass");
+      return;
+    }
+    state.counters["difference_to_gather"] = worst / largest;
+  }
+  for (auto _ : state)
+    once ? each_pair_once() : gather();
+  state.counters["particles_per_second"] =
+      benchmark::Counter(double(count) * double(state.iterations()), benchmark::Counter::kIsRate);
+  state.SetLabel(kernels::simd_arch_name());
+}
+
 void register_momentum_passes() {
   for (bool jittered : {false, true}) {
     const std::string state = jittered ? "jittered" : "lattice";
@@ -259,9 +354,14 @@ void register_momentum_passes() {
         [=](benchmark::State& st) { momentum_pass<2, true>(st, 150, jittered); });
     add("fluid_momentum_pass/double/2d/" + state + "/every_batch",
         [=](benchmark::State& st) { momentum_pass<2, false>(st, 150, jittered); });
-    if (jittered)
+    if (jittered) { // the prototype that evaluates each pair once, beside the shipped passes
       add("fluid_momentum_pass/double/2d/jittered/each_pair_once",
           [=](benchmark::State& st) { momentum_pass_each_pair_once(st, 150); });
+      add("continuity_pass/double/2d/jittered/gather",
+          [](benchmark::State& st) { continuity_pass(st, 150, false); });
+      add("continuity_pass/double/2d/jittered/each_pair_once",
+          [](benchmark::State& st) { continuity_pass(st, 150, true); });
+    }
     add("fluid_momentum_pass/double/3d/" + state + "/skip_empty",
         [=](benchmark::State& st) { momentum_pass<3, true>(st, 30, jittered); });
     add("fluid_momentum_pass/double/3d/" + state + "/every_batch",
