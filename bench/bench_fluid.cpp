@@ -14,10 +14,12 @@
 // batches per particle (70, 11.1) and the same timings as the jittered box (docs/kernels.md,
 // "Tuned on a lattice"). Names: fluid_momentum_pass/double/<dim>d/<lattice|jittered>/
 // <skip_empty|every_batch>; counter particles_per_second. The shipped evaluator skips empty
-// batches in 3D, not in 2D. fluid_momentum_pass/double/2d/jittered/each_pair_once times a
-// prototype that visits each pair once (below), checked against the shipped pass first
-// (counter difference_to_gather: the largest difference over the largest |a|), and
-// continuity_pass/double/2d/jittered/<gather|each_pair_once> the same for the continuity pass.
+// batches in 3D, not in 2D.
+//
+// A prototype that evaluates each pair once (below) against the shipped gather, for the
+// momentum and continuity passes on the jittered 2D box: pair_pass/<momentum|continuity>/
+// double/2d/jittered/<gather|each_pair_once>/threads:<1|2>, checked against the gather first
+// (counter difference_to_gather: the largest difference over the largest value).
 
 #include "biosph/graph/fluid_model.hpp"
 #include "biosph/kernels/operators.hpp"
@@ -183,109 +185,32 @@ void momentum_pass(benchmark::State& state, int n, bool jittered) {
 
 // --- A prototype: each pair once (2026-12-21; not a driver of the library yet) ---------------
 // The gather driver visits every pair twice, once from each side, and each particle writes only
-// itself. Newton's third law lets one visit serve both: for b after a in the sorted order, with
-// g = -(p_a/rho_a^2 + p_b/rho_b^2) F r_ab + 2 mu F r^2 (v_a - v_b) / (rho_a rho_b (r^2 + eps))
-// (fluid_pair_acceleration over m_b), a gains m_b g and b loses m_a g. The b side is a batch of
-// consecutive particles, so its update is a contiguous load, subtract and store. One thread only:
-// two threads would write the same b (docs/kernels.md, "Each pair once" says what a library
-// driver needs for that). 2D, fluid only (no walls or solids), the shipped evaluator's loads.
-template <KernelShape Shape>
-void momentum_each_pair_once(const CellList<double, 2>& cells, const PositionArrays<double, 2>& x,
-                             const ShapedKernel<Shape, double, 2>& kernel,
-                             const physics::FluidMomentum<double, 2>& eval, double* ax, double* ay,
-                             std::size_t n) {
-  using T = double;
-  using B = xsimd::batch<T, xsimd::default_arch>;
-  constexpr std::size_t L = B::size;
-  const B iota = lane_iota<B>(), two_mu(eval.two_mu), eps(eval.eps);
-  const Broadcast<B> broadcast;
-  const Consecutive<B> consecutive;
-  std::fill(ax, ax + n + L, T(0)); // L lanes of padding: the last batches store past n
-  std::fill(ay, ay + n + L, T(0));
-  for (std::size_t k = 0; k < cells.cell_count(); ++k) {
-    const auto [first, last] = cells.cell_particles(k);
-    for (std::size_t a = first; a < last; ++a) {
-      const auto sa = eval.load(a, broadcast);
-      const B pa = sa.p / (sa.rho * sa.rho);
-      B acc_x(T(0)), acc_y(T(0));
-      for (const auto& range : cells.neighbour_ranges(k)) {
-        if (range.end <= a + 1)
-          continue;
-        const std::array<B, 2> xa{B(x[0][a] - range.shift[0]), B(x[1][a] - range.shift[1])};
-        for (std::size_t b = std::max<std::size_t>(range.begin, a + 1); b < range.end; b += L) {
-          auto p = detail::pair_geometry<B, 2, Consecutive<B>, T>(xa, x, b, consecutive);
-          detail::evaluate_kernel<KernelTerms::gradient>(p, kernel);
-          const auto sb = eval.load(b, consecutive);
-          const B f = select(iota < B(T(range.end - b)), p.f, B(T(0))); // lanes past the range
-          const B r2e = p.r2 + eps;
-          const B inv = B(T(1)) / (sb.rho * sb.rho * r2e);
-          const B pressure = B(T(0)) - f * (pa + sb.p * r2e * inv);
-          const B viscous = two_mu * f * p.r2 * sb.rho * inv / sa.rho;
-          const B gx = pressure * p.r[0] + viscous * (sa.v[0] - sb.v[0]);
-          const B gy = pressure * p.r[1] + viscous * (sa.v[1] - sb.v[1]);
-          acc_x += sb.m * gx;
-          acc_y += sb.m * gy;
-          (B::load_unaligned(ax + b) - sa.m * gx).store_unaligned(ax + b);
-          (B::load_unaligned(ay + b) - sa.m * gy).store_unaligned(ay + b);
-        }
-      }
-      ax[a] += horizontal_sum(acc_x);
-      ay[a] += horizontal_sum(acc_y);
-    }
-  }
-}
+// itself. Newton's third law lets one visit serve both: for b after a in the sorted order, a
+// gains m_b g and b gains -m_a g (momentum, g = fluid_pair_acceleration over m_b) or +m_a g
+// (continuity, g = F (v_a - v_b) . r_ab). The b side is a batch of consecutive particles, so
+// its update is a contiguous load, add and store. Two threads would write the same b, so the
+// threaded version splits the sorted particles into fixed chunks, each accumulating into its
+// own arrays, summed in chunk order after the pass (docs/kernels.md, "Each pair once"). 2D,
+// fluid only (no walls or solids), on the shipped evaluators' loads.
 
-/// The prototype on the jittered 2D box, checked against the shipped gather pass first.
-void momentum_pass_each_pair_once(benchmark::State& state, int n) {
-  FluidBox<2> box(n, true);
-  const auto eval = box.evaluator<physics::FluidMomentum<double, 2>>();
-  const std::size_t count = box.buf.size();
-  std::vector<double> ax(count + 8), ay(count + 8);
-  const auto x = box.view().template get_all<field::Position>();
-  auto once = [&] {
-    with_shape(box.kernel, [&](const auto& shaped) {
-      momentum_each_pair_once(box.cells, x, shaped, eval, ax.data(), ay.data(), count);
-    });
-  };
-  box.gather(eval);
-  once();
-  double worst = 0, largest = 0;
-  for (std::size_t i = 0; i < count; ++i) {
-    const double gx = eval.acceleration[0][i], gy = eval.acceleration[1][i];
-    largest = std::max(largest, std::hypot(gx, gy));
-    worst = std::max(worst, std::hypot(gx - ax[i], gy - ay[i]));
-  }
-  if (!(worst <= 1e-12 * largest)) {
-    state.SkipWithError("each pair once differs from the gather pass");
-    return;
-  }
-  for (auto _ : state)
-    once();
-  state.counters["particles_per_second"] =
-      benchmark::Counter(double(count) * double(state.iterations()), benchmark::Counter::kIsRate);
-  state.counters["difference_to_gather"] = worst / largest;
-  state.SetLabel(kernels::simd_arch_name());
-}
-
-/// Continuity (Eq. 12) each pair once: with g = F (v_a - v_b) . r_ab, a gains m_b g and b gains
-/// m_a g (grad_b W_ba = -grad_a W_ab and v_ba = -v_ab: the same sign). As the momentum prototype.
-template <KernelShape Shape>
-void continuity_each_pair_once(const CellList<double, 2>& cells, const PositionArrays<double, 2>& x,
-                               const ShapedKernel<Shape, double, 2>& kernel,
-                               const physics::FluidContinuityRate<double, 2>& eval, double* rate,
-                               std::size_t n) {
+/// Walks the pairs (a, b > a) of the cells of `block`: prepare(side_a) makes what a's pairs
+/// share once per a (its divisions), visit(p, prepared, side_b, b) returns a's share of the
+/// batch of b and adds b's to the output itself, store_a(a, share along x, along y) adds a's.
+template <KernelShape Shape, class Eval, class Prepare, class Visit, class StoreA>
+void walk_each_pair_once(const CellList<double, 2>& cells, const PositionArrays<double, 2>& x,
+                         const ShapedKernel<Shape, double, 2>& kernel, const Eval& eval,
+                         CellBlock block, Prepare&& prepare, Visit&& visit, StoreA&& store_a) {
   using T = double;
   using B = xsimd::batch<T, xsimd::default_arch>;
   constexpr std::size_t L = B::size;
   const B iota = lane_iota<B>();
   const Broadcast<B> broadcast;
   const Consecutive<B> consecutive;
-  std::fill(rate, rate + n + L, T(0));
-  for (std::size_t k = 0; k < cells.cell_count(); ++k) {
+  for (std::size_t k = block.begin; k < block.end; ++k) {
     const auto [first, last] = cells.cell_particles(k);
     for (std::size_t a = first; a < last; ++a) {
-      const auto sa = eval.load(a, broadcast);
-      B acc(T(0));
+      const auto sa = prepare(eval.load(a, broadcast));
+      std::array<B, 2> acc{B(T(0)), B(T(0))};
       for (const auto& range : cells.neighbour_ranges(k)) {
         if (range.end <= a + 1)
           continue;
@@ -293,43 +218,168 @@ void continuity_each_pair_once(const CellList<double, 2>& cells, const PositionA
         for (std::size_t b = std::max<std::size_t>(range.begin, a + 1); b < range.end; b += L) {
           auto p = detail::pair_geometry<B, 2, Consecutive<B>, T>(xa, x, b, consecutive);
           detail::evaluate_kernel<KernelTerms::gradient>(p, kernel);
-          const auto sb = eval.load(b, consecutive);
-          const B f = select(iota < B(T(range.end - b)), p.f, B(T(0)));
-          const B g = f * ((sa.v[0] - sb.v[0]) * p.r[0] + (sa.v[1] - sb.v[1]) * p.r[1]);
-          acc += sb.m * g;
-          (B::load_unaligned(rate + b) + sa.m * g).store_unaligned(rate + b);
+          p.f = select(iota < B(T(range.end - b)), p.f, B(T(0))); // lanes past the range
+          const auto to_a = visit(p, sa, eval.load(b, consecutive), b);
+          for (std::size_t t = 0; t < to_a.size(); ++t)
+            acc[t] += to_a[t];
         }
       }
-      rate[a] += horizontal_sum(acc);
+      store_a(a, horizontal_sum(acc[0]), horizontal_sum(acc[1]));
     }
   }
 }
 
-/// The continuity pass on the jittered 2D box: the shipped gather (`gather`) or the prototype
-/// (`each_pair_once`, checked against the gather first).
-void continuity_pass(benchmark::State& state, int n, bool once) {
-  FluidBox<2> box(n, true);
-  const auto view = box.continuity_view();
-  const auto eval = box.continuity();
-  const auto x = view.template get_all<field::Position>();
-  const std::size_t count = box.buf.size();
-  std::vector<double> rate(count + 8);
-  auto gather = [&] {
-    kernels::run_gather_pass<xsimd::default_arch>(box.cells, box.kernel, view, eval, Backend::simd,
-                                                  kernels::all_cells(box.cells));
+/// The momentum pass each pair once over `block`, adding into out (x, y; L values of padding).
+template <KernelShape Shape>
+void momentum_each_pair_once(const CellList<double, 2>& cells, const PositionArrays<double, 2>& x,
+                             const ShapedKernel<Shape, double, 2>& kernel,
+                             const physics::FluidMomentum<double, 2>& eval, CellBlock block,
+                             const std::array<double*, 2>& out) {
+  using B = xsimd::batch<double, xsimd::default_arch>;
+  using Side = physics::FluidPairSide<B, 2>;
+  struct A {
+    Side s;
+    B p_over_rho2, two_mu_over_rho;
   };
-  auto each_pair_once = [&] {
-    with_shape(box.kernel, [&](const auto& shaped) {
-      continuity_each_pair_once(box.cells, x, shaped, eval, rate.data(), count);
+  const B two_mu(eval.two_mu), eps(eval.eps);
+  double* const ox = out[0];
+  double* const oy = out[1];
+  auto prepare = [&](const Side& sa) { return A{sa, sa.p / (sa.rho * sa.rho), two_mu / sa.rho}; };
+  auto visit = [&](const Pair<B, 2>& p, const A& a, const Side& sb, std::size_t b) {
+    const B r2e = p.r2 + eps;
+    const B inv = B(1.0) / (sb.rho * sb.rho * r2e);
+    const B pressure = B(0.0) - p.f * (a.p_over_rho2 + sb.p * r2e * inv);
+    const B viscous = a.two_mu_over_rho * p.f * p.r2 * sb.rho * inv;
+    const B gx = pressure * p.r[0] + viscous * (a.s.v[0] - sb.v[0]);
+    const B gy = pressure * p.r[1] + viscous * (a.s.v[1] - sb.v[1]);
+    (B::load_unaligned(ox + b) - a.s.m * gx).store_unaligned(ox + b);
+    (B::load_unaligned(oy + b) - a.s.m * gy).store_unaligned(oy + b);
+    return std::array<B, 2>{sb.m * gx, sb.m * gy};
+  };
+  walk_each_pair_once(cells, x, kernel, eval, block, prepare, visit,
+                      [&](std::size_t a, double ax, double ay) {
+                        ox[a] += ax;
+                        oy[a] += ay;
+                      });
+}
+
+/// The continuity pass each pair once over `block`, adding into out[0] (L values of padding).
+template <KernelShape Shape>
+void continuity_each_pair_once(const CellList<double, 2>& cells, const PositionArrays<double, 2>& x,
+                               const ShapedKernel<Shape, double, 2>& kernel,
+                               const physics::FluidContinuityRate<double, 2>& eval, CellBlock block,
+                               const std::array<double*, 1>& out) {
+  using B = xsimd::batch<double, xsimd::default_arch>;
+  double* const rate = out[0];
+  auto visit = [&](const Pair<B, 2>& p, const auto& sa, const auto& sb, std::size_t b) {
+    const B g = p.f * ((sa.v[0] - sb.v[0]) * p.r[0] + (sa.v[1] - sb.v[1]) * p.r[1]);
+    (B::load_unaligned(rate + b) + sa.m * g).store_unaligned(rate + b);
+    return std::array<B, 1>{sb.m * g};
+  };
+  walk_each_pair_once(
+      cells, x, kernel, eval, block, [](const auto& sa) { return sa; }, visit,
+      [&](std::size_t a, double r, double) { rate[a] += r; });
+}
+
+/// Runs once(block, arrays) over `chunks` fixed chunks of the cells (cut by particle count), in
+/// parallel, each into its own zeroed arrays, then sums those in chunk order into `sum`: a
+/// split fixed in advance, so the result does not depend on the thread count. One chunk writes
+/// `sum` itself. Every array holds n + L values (the last batches store past n).
+template <std::size_t terms, class Once>
+void each_pair_once_in_chunks(const CellList<double, 2>& cells, std::size_t n, std::size_t chunks,
+                              std::vector<double>& scratch, const std::array<double*, terms>& sum,
+                              Once&& once) {
+  constexpr std::size_t L = xsimd::batch<double, xsimd::default_arch>::size;
+  if (chunks == 1) {
+    for (double* s : sum)
+      std::fill(s, s + n + L, 0.0);
+    once(kernels::all_cells(cells), sum);
+    return;
+  }
+  std::vector<std::size_t> cut(chunks + 1, cells.cell_count()), first(chunks, n);
+  cut[0] = 0;
+  for (std::size_t c = 1, k = 0; c < chunks; ++c) {
+    while (k < cells.cell_count() && cells.cell_particles(k).first < c * n / chunks)
+      ++k;
+    cut[c] = k;
+  }
+  scratch.resize(chunks * terms * (n + L));
+  auto array = [&](std::size_t c, std::size_t t) {
+    return scratch.data() + (c * terms + t) * (n + L);
+  };
+  tbb::parallel_for(std::size_t(0), chunks, [&](std::size_t c) {
+    if (cut[c] < cells.cell_count())
+      first[c] = cells.cell_particles(cut[c]).first; // a chunk writes only b > a >= first
+    std::array<double*, terms> mine;
+    for (std::size_t t = 0; t < terms; ++t) {
+      mine[t] = array(c, t);
+      std::fill(mine[t] + first[c], mine[t] + n + L, 0.0);
+    }
+    once(CellBlock{cut[c], cut[c + 1]}, mine);
+  });
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
+    for (std::size_t t = 0; t < terms; ++t)
+      for (std::size_t i = r.begin(); i < r.end(); ++i) {
+        double s = 0;
+        for (std::size_t c = 0; c < chunks && first[c] <= i; ++c)
+          s += array(c, t)[i];
+        sum[t][i] = s;
+      }
+  });
+}
+
+enum class PairPass { momentum, continuity };
+
+/// One pair pass on the jittered 2D box on `threads` threads: the shipped gather over parallel
+/// cell blocks, or each pair once in one chunk per thread, checked against the gather first.
+void pair_pass(benchmark::State& state, PairPass which, bool each_pair_once, int threads) {
+  graph::ThreadLimit limit{std::size_t(threads)};
+  FluidBox<2> box(150, true);
+  const std::size_t n = box.buf.size();
+  const auto momentum = box.evaluator<physics::FluidMomentum<double, 2>>();
+  const auto continuity = box.continuity();
+  const auto view = box.view();
+  const auto continuity_view = box.continuity_view();
+  const auto x = view.template get_all<field::Position>();
+  auto gather = [&] {
+    graph::for_each_cell_block(box.cells.cell_count(), [&](CellBlock block) {
+      if (which == PairPass::momentum)
+        kernels::run_gather_pass<xsimd::default_arch>(box.cells, box.kernel, view, momentum,
+                                                      Backend::simd, block);
+      else
+        kernels::run_gather_pass<xsimd::default_arch>(box.cells, box.kernel, continuity_view,
+                                                      continuity, Backend::simd, block);
     });
   };
-  if (once) {
+  std::vector<double> scratch, out0(n + 8), out1(n + 8);
+  auto once = [&] {
+    with_shape(box.kernel, [&](const auto& shaped) {
+      if (which == PairPass::momentum)
+        each_pair_once_in_chunks<2>(box.cells, n, std::size_t(threads), scratch,
+                                    {out0.data(), out1.data()}, [&](CellBlock b, const auto& o) {
+                                      momentum_each_pair_once(box.cells, x, shaped, momentum, b, o);
+                                    });
+      else
+        each_pair_once_in_chunks<1>(box.cells, n, std::size_t(threads), scratch, {out0.data()},
+                                    [&](CellBlock b, const auto& o) {
+                                      continuity_each_pair_once(box.cells, x, shaped, continuity, b,
+                                                                o);
+                                    });
+    });
+  };
+  if (each_pair_once) {
+    for (int d = 0; d < 2; ++d) // the momentum pass adds to the acceleration
+      std::fill(momentum.acceleration[d], momentum.acceleration[d] + n, 0.0);
     gather();
-    each_pair_once();
+    once();
     double worst = 0, largest = 0;
-    for (std::size_t i = 0; i < count; ++i) {
-      largest = std::max(largest, std::abs(eval.density_rate[i]));
-      worst = std::max(worst, std::abs(eval.density_rate[i] - rate[i]));
+    for (std::size_t i = 0; i < n; ++i) {
+      const double gx =
+          which == PairPass::momentum ? momentum.acceleration[0][i] : continuity.density_rate[i];
+      const double gy = which == PairPass::momentum ? momentum.acceleration[1][i] : 0.0;
+      const double oy = which == PairPass::momentum ? out1[i] : 0.0;
+      largest = std::max(largest, std::hypot(gx, gy));
+      worst = std::max(worst, std::hypot(gx - out0[i], gy - oy));
     }
     if (!(worst <= 1e-12 * largest)) {
       state.SkipWithError("each pair once differs from the gather pass");
@@ -338,10 +388,25 @@ void continuity_pass(benchmark::State& state, int n, bool once) {
     state.counters["difference_to_gather"] = worst / largest;
   }
   for (auto _ : state)
-    once ? each_pair_once() : gather();
+    each_pair_once ? once() : gather();
   state.counters["particles_per_second"] =
-      benchmark::Counter(double(count) * double(state.iterations()), benchmark::Counter::kIsRate);
+      benchmark::Counter(double(n) * double(state.iterations()), benchmark::Counter::kIsRate);
   state.SetLabel(kernels::simd_arch_name());
+}
+
+void register_pair_passes() {
+  for (const auto& [name, which] :
+       {std::pair{"momentum", PairPass::momentum}, std::pair{"continuity", PairPass::continuity}})
+    for (bool once : {false, true})
+      for (int threads : {1, 2}) {
+        const std::string full = std::string("pair_pass/") + name + "/double/2d/jittered/" +
+                                 (once ? "each_pair_once" : "gather") +
+                                 "/threads:" + std::to_string(threads);
+        benchmark::RegisterBenchmark(
+            full.c_str(), [=](benchmark::State& st) { pair_pass(st, which, once, threads); })
+            ->Unit(benchmark::kMillisecond)
+            ->UseRealTime();
+      }
 }
 
 void register_momentum_passes() {
@@ -354,14 +419,6 @@ void register_momentum_passes() {
         [=](benchmark::State& st) { momentum_pass<2, true>(st, 150, jittered); });
     add("fluid_momentum_pass/double/2d/" + state + "/every_batch",
         [=](benchmark::State& st) { momentum_pass<2, false>(st, 150, jittered); });
-    if (jittered) { // the prototype that evaluates each pair once, beside the shipped passes
-      add("fluid_momentum_pass/double/2d/jittered/each_pair_once",
-          [=](benchmark::State& st) { momentum_pass_each_pair_once(st, 150); });
-      add("continuity_pass/double/2d/jittered/gather",
-          [](benchmark::State& st) { continuity_pass(st, 150, false); });
-      add("continuity_pass/double/2d/jittered/each_pair_once",
-          [](benchmark::State& st) { continuity_pass(st, 150, true); });
-    }
     add("fluid_momentum_pass/double/3d/" + state + "/skip_empty",
         [=](benchmark::State& st) { momentum_pass<3, true>(st, 30, jittered); });
     add("fluid_momentum_pass/double/3d/" + state + "/every_batch",
@@ -409,6 +466,7 @@ int main(int argc, char** argv) {
   register_sizes<double>("double");
   register_sizes<float>("float");
   register_momentum_passes();
+  register_pair_passes();
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv))
     return 1;
