@@ -283,7 +283,8 @@ void continuity_each_pair_once(const CellList<double, 2>& cells, const PositionA
 
 /// Runs once(block, arrays) over `chunks` fixed chunks of the cells (cut by particle count), in
 /// parallel, each into its own zeroed arrays, then sums those in chunk order into `sum`: a
-/// split fixed in advance, so the result does not depend on the thread count. One chunk writes
+/// split fixed in advance, so the result does not depend on how the chunks are scheduled (nor,
+/// with a fixed chunk count, on the thread count; here one chunk per thread). One chunk writes
 /// `sum` itself. Every array holds n + L values (the last batches store past n).
 template <std::size_t terms, class Once>
 void each_pair_once_in_chunks(const CellList<double, 2>& cells, std::size_t n, std::size_t chunks,

@@ -721,6 +721,10 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
   struct Monitored {
     double kinetic_energy, max_speed, biofilm_max_speed, tip_speed;
   };
+  auto unwrap = [&](int a, double displacement, double previous) {
+    const double ref = std::isnan(previous) ? 0.0 : previous;
+    return ref + nearest_image(s.grid, a, displacement - ref);
+  };
   auto write_monitor = [&]() -> Monitored {
     double ke = 0, vmax = 0, vmax_biofilm = 0;
     std::array<double, Dim> tip_displacement;
@@ -742,9 +746,11 @@ RunSummary run(const io::Case& c, const RunOptions& opt) {
         vmax_biofilm = std::max(vmax_biofilm, std::sqrt(v2));
       if (tip && buf.template span<fld::Id>()[i] == tip->id)
         for (int a = 0; a < Dim; ++a)
-          // the nearest image: a tip that crosses a periodic face has not moved by the period
-          tip_displacement[a] = nearest_image(
-              s.grid, a, double(buf.template span<fld::Position>(a)[i]) - tip->start[a]);
+          // The image nearest the previous sample's displacement (the start's at the first):
+          // a tip that crosses a periodic face, however often, has not moved by the period.
+          // Right while it moves less than half the period between two samples.
+          tip_displacement[a] = unwrap(
+              a, double(buf.template span<fld::Position>(a)[i]) - tip->start[a], last_tip[a]);
     }
     double tip_speed = std::numeric_limits<double>::quiet_NaN(), moved2 = 0;
     if (vv.time() > last_tip_time) {

@@ -193,8 +193,9 @@ def main():
                         for span, k, d in spans),
           f"the monitor's dt is the rule's step, not the shortened last one: {spans}")
     # a tip that crosses a periodic face: a free block gliding at 1 m/s along the periodic x
-    # of a 0.1 m box crosses x = 0.1 at t = 0.015 s; its displacement goes on as 1 m/s * t
-    # (the nearest image) and its speed stays 1 m/s (the old monitor jumped by the period)
+    # of a 0.1 m box crosses x = 0.1 at t = 0.015 s; its displacement goes on as 1 m/s * t,
+    # past half the period (0.08 m at the end), and its speed stays 1 m/s (the old monitor
+    # jumped by the period; a nearest image of the start alone would wrap at 0.05 m)
     drift = os.path.join(a.work, "drift.toml")
     open(drift, "w").write("""[case]
 name = "drift"
@@ -215,16 +216,16 @@ lower = [0.07, 0.01]
 upper = [0.09, 0.03]
 velocity = [1.0, 0.0]
 [run]
-end_time = 0.04
+end_time = 0.08
 [output]
-every = 0.04
+every = 0.08
 monitor_every = 0.01
 """)
     r = run([exe, "run", drift, "--out", os.path.join(a.work, "drift")])
     rows, names = read_monitor(os.path.join(a.work, "drift", "drift_monitor.csv"))
     col = {n: np.array([float(row[names.index(n)]) for row in rows[1:]])
            for n in ("time", "tip_displacement_x", "tip_speed")}
-    check(r.returncode == 0 and len(col["time"]) == 5
+    check(r.returncode == 0 and len(col["time"]) == 9
           and np.allclose(col["tip_displacement_x"], col["time"], rtol=0, atol=1e-12)
           and np.allclose(col["tip_speed"][1:], 1.0, rtol=1e-10, atol=0),
           f"a tip across a periodic face: displacement {col['tip_displacement_x']}, speed "
