@@ -1,10 +1,17 @@
 #include "biosph/kernels/cell_list.hpp"
 #include "biosph/kernels/morton.hpp"
 
+#include <atomic>
 #include <cmath>
 #include <sstream>
 
 namespace biosph::kernels {
+
+std::uint64_t next_cell_table_id() {
+  // An id source, not state the physics reads: caches compare ids for equality only.
+  static std::atomic<std::uint64_t> last{0};
+  return last.fetch_add(1, std::memory_order_relaxed) + 1;
+}
 
 namespace {
 // Cell tables hold two 32-bit entries per cell of the box; refuse boxes that would need more
@@ -133,6 +140,7 @@ void CellList<T, Dim>::commit(std::uint64_t generation, const ParallelFor& paral
   });
   generation_ = generation;
   committed_ = true;
+  table_id_ = next_cell_table_id();
 }
 
 template <Real T, int Dim>

@@ -119,6 +119,10 @@ class CellList {
                      : std::string("cell list was sorted but not committed, or never built"));
   }
   std::uint64_t generation() const { return generation_; }
+  /// A number no other commit in this process has had (0: none yet). A cache of something
+  /// derived from the table (each_pair_once's reach, pair_once.hpp) keys on it: the generation
+  /// alone repeats between cell lists, and a cell list rebuilt in place keeps its address.
+  std::uint64_t table_id() const { return table_id_; }
   std::size_t particle_count() const { return sorted_keys_.size(); }
 
   /// Number of non-empty groups (a slab of a cell), in key order: by the cell's Morton key,
@@ -183,8 +187,12 @@ class CellList {
   std::vector<Range> stencil_ranges_;
   std::vector<std::uint8_t> stencil_count_;
   std::uint64_t generation_ = 0;
+  std::uint64_t table_id_ = 0;
   bool committed_ = false;
 };
+
+/// The next CellList::table_id, counted over the process from 1 (thread-safe).
+std::uint64_t next_cell_table_id();
 
 template <Real T, int Dim>
 int CellList<T, Dim>::build_stencil(std::size_t k, Range* out) const {
