@@ -16,10 +16,11 @@
 // <skip_empty|every_batch>; counter particles_per_second. The shipped evaluator skips empty
 // batches in 3D, not in 2D.
 //
-// A prototype that evaluates each pair once (below) against the shipped gather, for the
-// momentum and continuity passes on the jittered 2D box: pair_pass/<momentum|continuity>/
-// double/2d/jittered/<gather|each_pair_once>/threads:<1|2>, checked against the gather first
-// (counter difference_to_gather: the largest difference over the largest value).
+// The each-pair-once driver (kernels/pair_once.hpp, what the fluid model runs) against the
+// gather, for the momentum and continuity passes on the jittered 2D box:
+// pair_pass/<momentum|continuity>/double/2d/jittered/<gather|each_pair_once>/threads:<1|2>,
+// checked against the gather first (counter difference_to_gather: the largest difference over
+// the largest value).
 
 #include "biosph/graph/fluid_model.hpp"
 #include "biosph/kernels/operators.hpp"
@@ -145,26 +146,6 @@ struct FluidBox {
     eval.eps = T(0.01) * kernel.h() * kernel.h();
     return eval;
   }
-  auto continuity_view() {
-    return buf.template view<In<field::Position>, In<field::Velocity>, In<field::Mass>,
-                             In<field::Density>, In<field::PhaseTag>, Out<field::DensityRate>>();
-  }
-  physics::FluidContinuityRate<T, Dim> continuity() {
-    const auto v = continuity_view();
-    physics::FluidContinuityRate<T, Dim> eval;
-    eval.velocity = v.template get_all<field::Velocity>();
-    eval.mass = v.template get<field::Mass>();
-    eval.density_rate = v.template get<field::DensityRate>();
-    eval.facing.mass = eval.mass;
-    eval.facing.density = v.template get<field::Density>();
-    eval.facing.phase = v.template get<field::PhaseTag>();
-    eval.facing.rest_density = 1000;
-    return eval;
-  }
-  void gather(const physics::FluidMomentum<T, Dim>& eval) {
-    kernels::run_gather_pass<xsimd::default_arch>(cells, kernel, view(), eval, Backend::simd,
-                                                  kernels::all_cells(cells));
-  }
 };
 
 template <int Dim, bool skip>
@@ -183,210 +164,63 @@ void momentum_pass(benchmark::State& state, int n, bool jittered) {
   state.SetLabel(kernels::simd_arch_name());
 }
 
-// --- A prototype: each pair once (2026-12-21; not a driver of the library yet) ---------------
-// The gather driver visits every pair twice, once from each side, and each particle writes only
-// itself. Newton's third law lets one visit serve both: for b after a in the sorted order, a
-// gains m_b g and b gains -m_a g (momentum, g = fluid_pair_acceleration over m_b) or +m_a g
-// (continuity, g = F (v_a - v_b) . r_ab). The b side is a batch of consecutive particles, so
-// its update is a contiguous load, add and store. Two threads would write the same b, so the
-// threaded version splits the sorted particles into fixed chunks, each accumulating into its
-// own arrays, summed in chunk order after the pass (docs/kernels.md, "Each pair once"). 2D,
-// fluid only (no walls or solids), on the shipped evaluators' loads.
-
-/// Walks the pairs (a, b > a) of the cells of `block`: prepare(side_a) makes what a's pairs
-/// share once per a (its divisions), visit(p, prepared, side_b, b) returns a's share of the
-/// batch of b and adds b's to the output itself, store_a(a, share along x, along y) adds a's.
-template <KernelShape Shape, class Eval, class Prepare, class Visit, class StoreA>
-void walk_each_pair_once(const CellList<double, 2>& cells, const PositionArrays<double, 2>& x,
-                         const ShapedKernel<Shape, double, 2>& kernel, const Eval& eval,
-                         CellBlock block, Prepare&& prepare, Visit&& visit, StoreA&& store_a) {
-  using T = double;
-  using B = xsimd::batch<T, xsimd::default_arch>;
-  constexpr std::size_t L = B::size;
-  const B iota = lane_iota<B>();
-  const Broadcast<B> broadcast;
-  const Consecutive<B> consecutive;
-  for (std::size_t k = block.begin; k < block.end; ++k) {
-    const auto [first, last] = cells.cell_particles(k);
-    for (std::size_t a = first; a < last; ++a) {
-      const auto sa = prepare(eval.load(a, broadcast));
-      std::array<B, 2> acc{B(T(0)), B(T(0))};
-      for (const auto& range : cells.neighbour_ranges(k)) {
-        if (range.end <= a + 1)
-          continue;
-        const std::array<B, 2> xa{B(x[0][a] - range.shift[0]), B(x[1][a] - range.shift[1])};
-        for (std::size_t b = std::max<std::size_t>(range.begin, a + 1); b < range.end; b += L) {
-          auto p = detail::pair_geometry<B, 2, Consecutive<B>, T>(xa, x, b, consecutive);
-          detail::evaluate_kernel<KernelTerms::gradient>(p, kernel);
-          p.f = select(iota < B(T(range.end - b)), p.f, B(T(0))); // lanes past the range
-          const auto to_a = visit(p, sa, eval.load(b, consecutive), b);
-          for (std::size_t t = 0; t < to_a.size(); ++t)
-            acc[t] += to_a[t];
-        }
-      }
-      store_a(a, horizontal_sum(acc[0]), horizontal_sum(acc[1]));
-    }
-  }
-}
-
-/// The momentum pass each pair once over `block`, adding into out (x, y; L values of padding).
-template <KernelShape Shape>
-void momentum_each_pair_once(const CellList<double, 2>& cells, const PositionArrays<double, 2>& x,
-                             const ShapedKernel<Shape, double, 2>& kernel,
-                             const physics::FluidMomentum<double, 2>& eval, CellBlock block,
-                             const std::array<double*, 2>& out) {
-  using B = xsimd::batch<double, xsimd::default_arch>;
-  using Side = physics::FluidPairSide<B, 2>;
-  struct A {
-    Side s;
-    B p_over_rho2, two_mu_over_rho;
-  };
-  const B two_mu(eval.two_mu), eps(eval.eps);
-  double* const ox = out[0];
-  double* const oy = out[1];
-  auto prepare = [&](const Side& sa) { return A{sa, sa.p / (sa.rho * sa.rho), two_mu / sa.rho}; };
-  auto visit = [&](const Pair<B, 2>& p, const A& a, const Side& sb, std::size_t b) {
-    const B r2e = p.r2 + eps;
-    const B inv = B(1.0) / (sb.rho * sb.rho * r2e);
-    const B pressure = B(0.0) - p.f * (a.p_over_rho2 + sb.p * r2e * inv);
-    const B viscous = a.two_mu_over_rho * p.f * p.r2 * sb.rho * inv;
-    const B gx = pressure * p.r[0] + viscous * (a.s.v[0] - sb.v[0]);
-    const B gy = pressure * p.r[1] + viscous * (a.s.v[1] - sb.v[1]);
-    (B::load_unaligned(ox + b) - a.s.m * gx).store_unaligned(ox + b);
-    (B::load_unaligned(oy + b) - a.s.m * gy).store_unaligned(oy + b);
-    return std::array<B, 2>{sb.m * gx, sb.m * gy};
-  };
-  walk_each_pair_once(cells, x, kernel, eval, block, prepare, visit,
-                      [&](std::size_t a, double ax, double ay) {
-                        ox[a] += ax;
-                        oy[a] += ay;
-                      });
-}
-
-/// The continuity pass each pair once over `block`, adding into out[0] (L values of padding).
-template <KernelShape Shape>
-void continuity_each_pair_once(const CellList<double, 2>& cells, const PositionArrays<double, 2>& x,
-                               const ShapedKernel<Shape, double, 2>& kernel,
-                               const physics::FluidContinuityRate<double, 2>& eval, CellBlock block,
-                               const std::array<double*, 1>& out) {
-  using B = xsimd::batch<double, xsimd::default_arch>;
-  double* const rate = out[0];
-  auto visit = [&](const Pair<B, 2>& p, const auto& sa, const auto& sb, std::size_t b) {
-    const B g = p.f * ((sa.v[0] - sb.v[0]) * p.r[0] + (sa.v[1] - sb.v[1]) * p.r[1]);
-    (B::load_unaligned(rate + b) + sa.m * g).store_unaligned(rate + b);
-    return std::array<B, 1>{sb.m * g};
-  };
-  walk_each_pair_once(
-      cells, x, kernel, eval, block, [](const auto& sa) { return sa; }, visit,
-      [&](std::size_t a, double r, double) { rate[a] += r; });
-}
-
-/// Runs once(block, arrays) over `chunks` fixed chunks of the cells (cut by particle count), in
-/// parallel, each into its own zeroed arrays, then sums those in chunk order into `sum`: a
-/// split fixed in advance, so the result does not depend on how the chunks are scheduled (nor,
-/// with a fixed chunk count, on the thread count; here one chunk per thread). One chunk writes
-/// `sum` itself. Every array holds n + L values (the last batches store past n).
-template <std::size_t terms, class Once>
-void each_pair_once_in_chunks(const CellList<double, 2>& cells, std::size_t n, std::size_t chunks,
-                              std::vector<double>& scratch, const std::array<double*, terms>& sum,
-                              Once&& once) {
-  constexpr std::size_t L = xsimd::batch<double, xsimd::default_arch>::size;
-  if (chunks == 1) {
-    for (double* s : sum)
-      std::fill(s, s + n + L, 0.0);
-    once(kernels::all_cells(cells), sum);
-    return;
-  }
-  std::vector<std::size_t> cut(chunks + 1, cells.cell_count()), first(chunks, n);
-  cut[0] = 0;
-  for (std::size_t c = 1, k = 0; c < chunks; ++c) {
-    while (k < cells.cell_count() && cells.cell_particles(k).first < c * n / chunks)
-      ++k;
-    cut[c] = k;
-  }
-  scratch.resize(chunks * terms * (n + L));
-  auto array = [&](std::size_t c, std::size_t t) {
-    return scratch.data() + (c * terms + t) * (n + L);
-  };
-  tbb::parallel_for(std::size_t(0), chunks, [&](std::size_t c) {
-    if (cut[c] < cells.cell_count())
-      first[c] = cells.cell_particles(cut[c]).first; // a chunk writes only b > a >= first
-    std::array<double*, terms> mine;
-    for (std::size_t t = 0; t < terms; ++t) {
-      mine[t] = array(c, t);
-      std::fill(mine[t] + first[c], mine[t] + n + L, 0.0);
-    }
-    once(CellBlock{cut[c], cut[c + 1]}, mine);
-  });
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
-    for (std::size_t t = 0; t < terms; ++t)
-      for (std::size_t i = r.begin(); i < r.end(); ++i) {
-        double s = 0;
-        for (std::size_t c = 0; c < chunks && first[c] <= i; ++c)
-          s += array(c, t)[i];
-        sum[t][i] = s;
-      }
-  });
-}
+// --- Each pair once (kernels/pair_once.hpp) against the gather ------------------------------
 
 enum class PairPass { momentum, continuity };
 
-/// One pair pass on the jittered 2D box on `threads` threads: the shipped gather over parallel
-/// cell blocks, or each pair once in one chunk per thread, checked against the gather first.
+/// One pair pass on the jittered 2D box on `threads` threads: the gather over parallel cell
+/// blocks, or the each-pair-once driver in its fixed chunks, checked against the gather first.
 void pair_pass(benchmark::State& state, PairPass which, bool each_pair_once, int threads) {
   graph::ThreadLimit limit{std::size_t(threads)};
   FluidBox<2> box(150, true);
   const std::size_t n = box.buf.size();
-  const auto momentum = box.evaluator<physics::FluidMomentum<double, 2>>();
-  const auto continuity = box.continuity();
-  const auto view = box.view();
-  const auto continuity_view = box.continuity_view();
-  const auto x = view.template get_all<field::Position>();
+  physics::FluidParams fluid;
+  fluid.sound_speed = 1;
+  fluid.dynamic_viscosity = 1e-3; // two_mu of FluidBox::evaluator
+  const auto view = physics::make_view<physics::MomentumView<double, 2>>(box.buf);
+  const auto continuity_view = physics::make_view<physics::FluidContinuityView<double, 2>>(box.buf);
+  const PairOnceRunner<double> runner(graph::parallel_chunks(1));
   auto gather = [&] {
     graph::for_each_cell_block(box.cells.cell_count(), [&](CellBlock block) {
       if (which == PairPass::momentum)
-        kernels::run_gather_pass<xsimd::default_arch>(box.cells, box.kernel, view, momentum,
-                                                      Backend::simd, block);
+        physics::fluid_momentum(box.cells, box.kernel, view, fluid, Backend::simd, block);
       else
-        kernels::run_gather_pass<xsimd::default_arch>(box.cells, box.kernel, continuity_view,
-                                                      continuity, Backend::simd, block);
+        physics::fluid_continuity(box.cells, box.kernel, continuity_view, fluid, Backend::simd,
+                                  block);
     });
   };
-  std::vector<double> scratch, out0(n + 8), out1(n + 8);
   auto once = [&] {
-    with_shape(box.kernel, [&](const auto& shaped) {
-      if (which == PairPass::momentum)
-        each_pair_once_in_chunks<2>(box.cells, n, std::size_t(threads), scratch,
-                                    {out0.data(), out1.data()}, [&](CellBlock b, const auto& o) {
-                                      momentum_each_pair_once(box.cells, x, shaped, momentum, b, o);
-                                    });
-      else
-        each_pair_once_in_chunks<1>(box.cells, n, std::size_t(threads), scratch, {out0.data()},
-                                    [&](CellBlock b, const auto& o) {
-                                      continuity_each_pair_once(box.cells, x, shaped, continuity, b,
-                                                                o);
-                                    });
-    });
+    if (which == PairPass::momentum)
+      physics::fluid_momentum_each_pair_once(box.cells, box.kernel, view, fluid, runner);
+    else
+      physics::fluid_continuity_each_pair_once(box.cells, box.kernel, continuity_view, fluid,
+                                               runner);
+  };
+  // the output of a pass from zero (the momentum pass adds to the acceleration)
+  auto result = [&](auto&& pass) {
+    std::vector<double> out;
+    for (int d = 0; d < (which == PairPass::momentum ? 2 : 1); ++d) {
+      auto field = which == PairPass::momentum ? box.buf.template span<field::Acceleration>(d)
+                                               : box.buf.template span<field::DensityRate>();
+      std::fill(field.begin(), field.end(), 0.0);
+      pass();
+      out.insert(out.end(), field.begin(), field.end());
+    }
+    return out;
   };
   if (each_pair_once) {
-    for (int d = 0; d < 2; ++d) // the momentum pass adds to the acceleration
-      std::fill(momentum.acceleration[d], momentum.acceleration[d] + n, 0.0);
-    gather();
-    once();
+    const auto reference = result(gather), mine = result(once);
     double worst = 0, largest = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-      const double gx =
-          which == PairPass::momentum ? momentum.acceleration[0][i] : continuity.density_rate[i];
-      const double gy = which == PairPass::momentum ? momentum.acceleration[1][i] : 0.0;
-      const double oy = which == PairPass::momentum ? out1[i] : 0.0;
-      largest = std::max(largest, std::hypot(gx, gy));
-      worst = std::max(worst, std::hypot(gx - out0[i], gy - oy));
+    for (std::size_t i = 0; i < reference.size(); ++i) {
+      largest = std::max(largest, std::abs(reference[i]));
+      worst = std::max(worst, std::abs(reference[i] - mine[i]));
     }
     if (!(worst <= 1e-12 * largest)) {
       state.SkipWithError("each pair once differs from the gather pass");
       return;
     }
     state.counters["difference_to_gather"] = worst / largest;
+    state.counters["chunks"] = double(runner.scratch->chunks.size());
   }
   for (auto _ : state)
     each_pair_once ? once() : gather();

@@ -20,7 +20,8 @@ target_include_directories(test_graph PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(test_graph PRIVATE biosph::graph doctest::doctest)
 doctest_discover_tests(test_graph ADD_LABELS 0 PROPERTIES LABELS graph)
 
-add_executable(test_physics kernels/main.cpp physics/test_integrator.cpp physics/test_solid_law.cpp)
+add_executable(test_physics kernels/main.cpp physics/test_integrator.cpp physics/test_pair_once.cpp
+                            physics/test_solid_law.cpp)
 target_include_directories(test_physics PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(test_physics PRIVATE biosph::graph doctest::doctest)
 doctest_discover_tests(test_physics ADD_LABELS 0 PROPERTIES LABELS physics)

@@ -29,6 +29,26 @@ auto facing_of(const View& view, const FluidParams& fluid) {
   f.solids = fluid.interface_solids;
   return f;
 }
+
+template <kernels::Real T, int Dim>
+FluidContinuityRate<T, Dim> continuity_of(const FluidContinuityView<T, Dim>& view,
+                                          const FluidParams& fluid) {
+  FluidContinuityRate<T, Dim> eval;
+  eval.velocity = view.template get_all<fld::Velocity>();
+  eval.mass = view.template get<fld::Mass>();
+  eval.density_rate = view.template get<fld::DensityRate>();
+  eval.facing = facing_of(view, fluid);
+  return eval;
+}
+
+template <kernels::Real T, int Dim>
+FluidMomentum<T, Dim> momentum_of(const MomentumView<T, Dim>& view, const FluidParams& fluid,
+                                  const kernels::SmoothingKernel<T, Dim>& kernel) {
+  fluid.validate();
+  return {facing_of(view, fluid), view.template get_all<fld::MirrorVelocity>(),
+          view.template get_all<fld::Acceleration>(), T(2 * fluid.dynamic_viscosity),
+          T(0.01) * kernel.h() * kernel.h()};
+}
 } // namespace
 
 template <kernels::Real T, int Dim>
@@ -36,12 +56,16 @@ void fluid_continuity(const kernels::CellList<T, Dim>& cells,
                       const kernels::SmoothingKernel<T, Dim>& kernel,
                       const FluidContinuityView<T, Dim>& view, const FluidParams& fluid,
                       kernels::Backend backend, CellBlock block) {
-  FluidContinuityRate<T, Dim> eval;
-  eval.velocity = view.template get_all<fld::Velocity>();
-  eval.mass = view.template get<fld::Mass>();
-  eval.density_rate = view.template get<fld::DensityRate>();
-  eval.facing = facing_of(view, fluid);
-  kernels::run_gather_pass<Arch>(cells, kernel, view, eval, backend, block);
+  kernels::run_gather_pass<Arch>(cells, kernel, view, continuity_of(view, fluid), backend, block);
+}
+
+template <kernels::Real T, int Dim>
+void fluid_continuity_each_pair_once(const kernels::CellList<T, Dim>& cells,
+                                     const kernels::SmoothingKernel<T, Dim>& kernel,
+                                     const FluidContinuityView<T, Dim>& view,
+                                     const FluidParams& fluid,
+                                     const kernels::PairOnceRunner<T>& runner) {
+  kernels::run_pair_once_pass<Arch>(cells, kernel, view, continuity_of(view, fluid), runner);
 }
 
 template <kernels::Real T, int Dim>
@@ -104,12 +128,16 @@ void fluid_momentum(const kernels::CellList<T, Dim>& cells,
                     const kernels::SmoothingKernel<T, Dim>& kernel,
                     const MomentumView<T, Dim>& view, const FluidParams& fluid,
                     kernels::Backend backend, CellBlock block) {
-  fluid.validate();
-  const FluidMomentum<T, Dim> eval{
-      facing_of(view, fluid), view.template get_all<fld::MirrorVelocity>(),
-      view.template get_all<fld::Acceleration>(), T(2 * fluid.dynamic_viscosity),
-      T(0.01) * kernel.h() * kernel.h()};
-  kernels::run_gather_pass<Arch>(cells, kernel, view, eval, backend, block);
+  kernels::run_gather_pass<Arch>(cells, kernel, view, momentum_of(view, fluid, kernel), backend,
+                                 block);
+}
+
+template <kernels::Real T, int Dim>
+void fluid_momentum_each_pair_once(const kernels::CellList<T, Dim>& cells,
+                                   const kernels::SmoothingKernel<T, Dim>& kernel,
+                                   const MomentumView<T, Dim>& view, const FluidParams& fluid,
+                                   const kernels::PairOnceRunner<T>& runner) {
+  kernels::run_pair_once_pass<Arch>(cells, kernel, view, momentum_of(view, fluid, kernel), runner);
 }
 
 // Explicit instantiations: float/double x 2D/3D.
@@ -197,5 +225,42 @@ template void fluid_momentum(const kernels::CellList<double, 3>&,
                              const kernels::SmoothingKernel<double, 3>&,
                              const MomentumView<double, 3>&, const FluidParams&, kernels::Backend,
                              CellBlock);
+
+template void fluid_continuity_each_pair_once(const kernels::CellList<float, 2>&,
+                                              const kernels::SmoothingKernel<float, 2>&,
+                                              const FluidContinuityView<float, 2>&,
+                                              const FluidParams&,
+                                              const kernels::PairOnceRunner<float>&);
+template void fluid_momentum_each_pair_once(const kernels::CellList<float, 2>&,
+                                            const kernels::SmoothingKernel<float, 2>&,
+                                            const MomentumView<float, 2>&, const FluidParams&,
+                                            const kernels::PairOnceRunner<float>&);
+template void fluid_continuity_each_pair_once(const kernels::CellList<float, 3>&,
+                                              const kernels::SmoothingKernel<float, 3>&,
+                                              const FluidContinuityView<float, 3>&,
+                                              const FluidParams&,
+                                              const kernels::PairOnceRunner<float>&);
+template void fluid_momentum_each_pair_once(const kernels::CellList<float, 3>&,
+                                            const kernels::SmoothingKernel<float, 3>&,
+                                            const MomentumView<float, 3>&, const FluidParams&,
+                                            const kernels::PairOnceRunner<float>&);
+template void fluid_continuity_each_pair_once(const kernels::CellList<double, 2>&,
+                                              const kernels::SmoothingKernel<double, 2>&,
+                                              const FluidContinuityView<double, 2>&,
+                                              const FluidParams&,
+                                              const kernels::PairOnceRunner<double>&);
+template void fluid_momentum_each_pair_once(const kernels::CellList<double, 2>&,
+                                            const kernels::SmoothingKernel<double, 2>&,
+                                            const MomentumView<double, 2>&, const FluidParams&,
+                                            const kernels::PairOnceRunner<double>&);
+template void fluid_continuity_each_pair_once(const kernels::CellList<double, 3>&,
+                                              const kernels::SmoothingKernel<double, 3>&,
+                                              const FluidContinuityView<double, 3>&,
+                                              const FluidParams&,
+                                              const kernels::PairOnceRunner<double>&);
+template void fluid_momentum_each_pair_once(const kernels::CellList<double, 3>&,
+                                            const kernels::SmoothingKernel<double, 3>&,
+                                            const MomentumView<double, 3>&, const FluidParams&,
+                                            const kernels::PairOnceRunner<double>&);
 
 } // namespace biosph::physics

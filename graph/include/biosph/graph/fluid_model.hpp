@@ -45,7 +45,10 @@ struct FluidModel : Discretisation<T, Dim> {
     if (!(this->dx > T(0)))
       throw std::invalid_argument("fluid model: dx must be > 0");
     const auto w = this->kernel();
-    vv.add_rate_stage(physics::FluidContinuityStage<T, Dim>{w, fluid});
+    // the two pair passes that evaluate each pair once run their chunks on oneTBB
+    const kernels::ParallelFor chunks = parallel_chunks(1);
+    vv.add_rate_stage(physics::FluidContinuityStage<T, Dim>{w, fluid, kernels::Backend::simd,
+                                                            kernels::PairOnceRunner<T>(chunks)});
     const auto body_force = this->body_force();
     vv.add_state_stage(physics::TaitEquationOfState<T, Dim>{fluid, body_force});
     vv.add_state_stage(physics::MirrorFluidVelocity<T, Dim>{});
@@ -56,7 +59,8 @@ struct FluidModel : Discretisation<T, Dim> {
       vv.add_state_stage(physics::NewtonianStress<T, Dim>{fluid});
       vv.add_force_stage(physics::FluidMomentumStressStage<T, Dim>{w, fluid});
     } else {
-      vv.add_force_stage(physics::FluidMomentumStage<T, Dim>{w, fluid});
+      vv.add_force_stage(physics::FluidMomentumStage<T, Dim>{w, fluid, kernels::Backend::simd,
+                                                             kernels::PairOnceRunner<T>(chunks)});
     }
     if (with_guard)
       vv.add_force_stage(physics::Guard<T, Dim>{domain, T(0)});

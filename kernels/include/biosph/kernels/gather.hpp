@@ -263,23 +263,30 @@ void gather_simd(const Cells& cells, const std::type_identity_t<PositionArrays<T
 /// Which loop driver a pass runs: the scalar reference or the SIMD driver.
 enum class Backend { scalar, simd };
 
-/// Runs evaluator `eval` over the cells of `block` with the chosen driver, after the checks
-/// every compiled pass makes: the cell list matches the view's generation (StaleCellList),
-/// every field of the view is bound, the block lies inside the cell list and the view holds the
-/// particles the list was built for. Arch is the SIMD architecture of the calling source.
-template <class Arch, class Cells, class ViewT, class Eval, Real T, int Dim>
-void run_gather_pass(const Cells& cells, const SmoothingKernel<T, Dim>& kernel, const ViewT& view,
-                     const Eval& eval, Backend backend, CellBlock block) {
+/// The checks every compiled pass makes before it runs: the cell list matches the view's
+/// generation (StaleCellList), every field of the view is bound and the view holds the
+/// particles the list was built for.
+template <class Cells, class ViewT>
+void check_pass(const Cells& cells, const ViewT& view) {
   cells.check(view.generation());
   view.validate();
-  if (block.end > cells.cell_count() || block.begin > block.end)
-    throw std::out_of_range("cell block [" + std::to_string(block.begin) + ", " +
-                            std::to_string(block.end) + ") outside the " +
-                            std::to_string(cells.cell_count()) + " non-empty cells");
   if (view.size() != cells.particle_count())
     throw StaleCellList("view holds " + std::to_string(view.size()) +
                         " particles, the cell list was built for " +
                         std::to_string(cells.particle_count()));
+}
+
+/// Runs evaluator `eval` over the cells of `block` with the chosen driver, after check_pass
+/// and a check that the block lies inside the cell list. Arch is the SIMD architecture of the
+/// calling source.
+template <class Arch, class Cells, class ViewT, class Eval, Real T, int Dim>
+void run_gather_pass(const Cells& cells, const SmoothingKernel<T, Dim>& kernel, const ViewT& view,
+                     const Eval& eval, Backend backend, CellBlock block) {
+  check_pass(cells, view);
+  if (block.end > cells.cell_count() || block.begin > block.end)
+    throw std::out_of_range("cell block [" + std::to_string(block.begin) + ", " +
+                            std::to_string(block.end) + ") outside the " +
+                            std::to_string(cells.cell_count()) + " non-empty cells");
   const PositionArrays<T, Dim> x = view.template get_all<field::Position>();
   with_shape(kernel, [&](const auto& shaped) {
     if (backend == Backend::scalar)

@@ -5,6 +5,7 @@
 
 #include "biosph/kernels/cell_list.hpp"
 #include "biosph/kernels/gather.hpp"
+#include "biosph/kernels/pair_once.hpp"
 #include "biosph/kernels/particle_buffer.hpp"
 #include "biosph/kernels/smoothing_kernel.hpp"
 
@@ -41,9 +42,12 @@ struct SummationDensity {
 };
 
 /// Continuity, MODEL.md sec. 4, Eq. 12: drho_a/dt = sum_b m_b v_ab . grad_a W_ab [kg/m^d/s].
+/// Its pair term v_ab . grad_a W_ab is even in (a, b), so each_pair_once can run it too.
 template <Real T, int Dim>
 struct ContinuityRate {
   static constexpr int terms = 1;
+  static constexpr PairSymmetry symmetry = PairSymmetry::symmetric;
+  static constexpr KernelTerms kernel_terms = KernelTerms::gradient;
   std::array<const T*, Dim> velocity;
   const T* mass;
   T* density_rate;
@@ -60,12 +64,17 @@ struct ContinuityRate {
       s.v[d] = ld(velocity[d], k);
     return s;
   }
+  /// v_ab . grad_a W_ab = F (v_ab . r_ab): a gains m_b times it, b m_a times it.
   template <class V>
-  std::array<V, terms> operator()(const Pair<V, Dim>& p, const Side<V>& a, const Side<V>& b) const {
+  std::array<V, terms> pair(const Pair<V, Dim>& p, const Side<V>& a, const Side<V>& b) const {
     V v_dot_r = (a.v[0] - b.v[0]) * p.r[0];
     for (int d = 1; d < Dim; ++d)
       v_dot_r = v_dot_r + (a.v[d] - b.v[d]) * p.r[d];
-    return {b.m * p.f * v_dot_r}; // v_ab . grad_a W = F (v_ab . r_ab)
+    return {p.f * v_dot_r};
+  }
+  template <class V>
+  std::array<V, terms> operator()(const Pair<V, Dim>& p, const Side<V>& a, const Side<V>& b) const {
+    return {b.m * pair(p, a, b)[0]};
   }
   void store(std::size_t a, const std::array<T, terms>& s) const { density_rate[a] = s[0]; }
 };

@@ -208,6 +208,17 @@ struct FluidFacing {
   }
 };
 
+/// Whether any lane of the particles at k (a scalar or a batch loader) is fluid or detached:
+/// the particles whose rate and acceleration the fluid's passes sum.
+template <class Ld>
+bool any_fluid_lane(const std::uint8_t* phase, std::size_t k, const Ld& ld) {
+  using V = typename Ld::value_type;
+  using S = kernels::scalar_t<V>;
+  const V p = ld(phase, k);
+  return kernels::any_lane((p == V(S(kernels::Phase::fluid))) ||
+                           (p == V(S(kernels::Phase::detached))));
+}
+
 /// One side of a fluid pair: what FluidFacing sees, and the velocity of the viscous term
 /// (MirrorVelocity: v for fluid, v_w for walls and interface solids).
 template <class V, int Dim>
@@ -226,22 +237,33 @@ load_fluid_pair_side(const FluidFacing<T>& facing, const std::array<const T*, Di
   return s;
 }
 
-/// The acceleration of a from b: pressure (sec. 5, the erratum's sign) plus the Morris viscous
-/// term,
-///   -m_b (p_a/rho_a^2 + p_b/rho_b^2) F r_ab + m_b 2 mu F r^2 (v_a - v_b) / (rho_a rho_b (r^2+eps))
-/// both over the one denominator rho_b^2 (r^2 + eps): a single division per batch. The fluid
-/// momentum and the interface force (interface.hpp) share it, so their pair forces cancel.
+/// The pair term g_ab of the momentum equation: pressure (sec. 5, the erratum's sign) plus the
+/// Morris viscous term,
+///   g_ab = -(p_a/rho_a^2 + p_b/rho_b^2) F r_ab + 2 mu F r^2 (v_a - v_b) / (rho_a rho_b (r^2+eps))
+/// both over the one denominator rho_b^2 (r^2 + eps): a single division per batch. a gains
+/// m_b g_ab and b gains -m_a g_ab (g_ab is odd in a, b: equal and opposite forces).
 template <class V, int Dim, class Side, class T>
-std::array<V, Dim> fluid_pair_acceleration(const kernels::Pair<V, Dim>& p, const Side& a,
-                                           const Side& b, T two_mu, T eps) {
+std::array<V, Dim> fluid_pair_term(const kernels::Pair<V, Dim>& p, const Side& a, const Side& b,
+                                   T two_mu, T eps) {
   const V r2e = p.r2 + V(eps);
   const V inv = V(T(1)) / (b.rho * b.rho * r2e);
   const V pa = a.p / (a.rho * a.rho); // a's own terms: the compiler hoists them out of the loop
-  const V pressure_term = V(T(0)) - b.m * p.f * (pa + b.p * r2e * inv);
-  const V viscous = b.m * V(two_mu) * p.f * p.r2 * b.rho * inv / a.rho;
+  const V pressure_term = V(T(0)) - p.f * (pa + b.p * r2e * inv);
+  const V viscous = V(two_mu) * p.f * p.r2 * b.rho * inv / a.rho;
   std::array<V, Dim> c;
   for (int d = 0; d < Dim; ++d)
     c[d] = pressure_term * p.r[d] + viscous * (a.v[d] - b.v[d]);
+  return c;
+}
+
+/// The acceleration of a from b, m_b g_ab. The fluid momentum and the interface force
+/// (interface.hpp) share it, so their pair forces cancel.
+template <class V, int Dim, class Side, class T>
+std::array<V, Dim> fluid_pair_acceleration(const kernels::Pair<V, Dim>& p, const Side& a,
+                                           const Side& b, T two_mu, T eps) {
+  auto c = fluid_pair_term(p, a, b, two_mu, eps);
+  for (int d = 0; d < Dim; ++d)
+    c[d] = b.m * c[d];
   return c;
 }
 
@@ -347,6 +369,7 @@ struct FluidMomentum {
   // flowed off its lattice: 1.37x slower on a jittered box, 1.28x in example 3.1 at t = 0.25 s
   // (bench_fluid fluid_momentum_pass; docs/kernels.md, "Tuned on a lattice").
   static constexpr bool skip_empty_batches = Dim == 3;
+  static constexpr kernels::PairSymmetry symmetry = kernels::PairSymmetry::antisymmetric;
   FluidFacing<T> facing;
   std::array<const T*, Dim> mirror_velocity;
   std::array<T*, Dim> acceleration;
@@ -357,11 +380,20 @@ struct FluidMomentum {
     return facing.phase[a] == std::uint8_t(kernels::Phase::fluid) ||
            facing.phase[a] == std::uint8_t(kernels::Phase::detached);
   }
+  template <class Ld>
+  bool wants_any(std::size_t k, const Ld& ld) const {
+    return any_fluid_lane(facing.phase, k, ld);
+  }
   template <class V>
   using Side = FluidPairSide<V, Dim>;
   template <class Ld>
   Side<typename Ld::value_type> load(std::size_t k, const Ld& ld) const {
     return load_fluid_pair_side<Dim>(facing, mirror_velocity, k, ld);
+  }
+  template <class V>
+  std::array<V, terms> pair(const kernels::Pair<V, Dim>& p, const Side<V>& a,
+                            const Side<V>& b) const {
+    return fluid_pair_term(p, a, b, two_mu, eps);
   }
   template <class V>
   std::array<V, terms> operator()(const kernels::Pair<V, Dim>& p, const Side<V>& a,
@@ -501,6 +533,10 @@ struct FluidContinuityRate : kernels::ContinuityRate<T, Dim> {
            facing.phase[a] == std::uint8_t(kernels::Phase::detached);
   }
   template <class Ld>
+  bool wants_any(std::size_t k, const Ld& ld) const {
+    return any_fluid_lane(facing.phase, k, ld);
+  }
+  template <class Ld>
   auto load(std::size_t k, const Ld& ld) const {
     auto s = kernels::ContinuityRate<T, Dim>::load(k, ld);
     s.m = facing.mass_at(k, ld);
@@ -577,6 +613,13 @@ void fluid_continuity(const kernels::CellList<T, Dim>& cells,
                       const kernels::SmoothingKernel<T, Dim>& kernel,
                       const FluidContinuityView<T, Dim>& view, const FluidParams& fluid,
                       kernels::Backend backend, CellBlock block);
+/// The same for every particle, each pair evaluated once (kernels/pair_once.hpp).
+template <kernels::Real T, int Dim>
+void fluid_continuity_each_pair_once(const kernels::CellList<T, Dim>& cells,
+                                     const kernels::SmoothingKernel<T, Dim>& kernel,
+                                     const FluidContinuityView<T, Dim>& view,
+                                     const FluidParams& fluid,
+                                     const kernels::PairOnceRunner<T>& runner);
 
 /// Wall pressure and mirrored velocity (Eqs. 25, 28) for the walls of `block`; WallDensity
 /// derives rho_w afterwards.
@@ -593,6 +636,12 @@ void fluid_momentum(const kernels::CellList<T, Dim>& cells,
                     const kernels::SmoothingKernel<T, Dim>& kernel,
                     const MomentumView<T, Dim>& view, const FluidParams& fluid,
                     kernels::Backend backend, CellBlock block);
+/// The same for every particle, each pair evaluated once (kernels/pair_once.hpp).
+template <kernels::Real T, int Dim>
+void fluid_momentum_each_pair_once(const kernels::CellList<T, Dim>& cells,
+                                   const kernels::SmoothingKernel<T, Dim>& kernel,
+                                   const MomentumView<T, Dim>& view, const FluidParams& fluid,
+                                   const kernels::PairOnceRunner<T>& runner);
 
 template <kernels::Real T, int Dim>
 struct FluidVelocityGradientStage {
@@ -619,16 +668,33 @@ struct FluidMomentumStressStage {
   }
 };
 
+// The continuity and momentum stages run over all particles at once (Granularity::whole):
+// with the SIMD backend each pair is evaluated once, in the runner's fixed chunks, which its
+// ParallelFor may run on several threads (kernels/pair_once.hpp); with the scalar backend they
+// run the scalar gather, the reference, in the calling thread. A host that calls them for a
+// part of the cells gets the gather over that part (each pair once writes neighbours).
+
+/// Whether `block` is every cell of `cells`.
+template <class Cells>
+bool covers_all(const Cells& cells, CellBlock block) {
+  return block.begin == 0 && block.end == cells.cell_count();
+}
+
 template <kernels::Real T, int Dim>
 struct FluidContinuityStage {
   using view_type = FluidContinuityView<T, Dim>;
   static constexpr const char* name = "continuity";
+  static constexpr Granularity granularity = Granularity::whole;
   kernels::SmoothingKernel<T, Dim> kernel;
   FluidParams fluid;
   kernels::Backend backend = kernels::Backend::simd;
+  kernels::PairOnceRunner<T> runner{};
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
-    fluid_continuity(cells, kernel, v, fluid, backend, block);
+    if (backend == kernels::Backend::simd && covers_all(cells, block))
+      fluid_continuity_each_pair_once(cells, kernel, v, fluid, runner);
+    else
+      fluid_continuity(cells, kernel, v, fluid, backend, block);
   }
 };
 
@@ -653,12 +719,17 @@ template <kernels::Real T, int Dim>
 struct FluidMomentumStage {
   using view_type = MomentumView<T, Dim>;
   static constexpr const char* name = "fluid_momentum";
+  static constexpr Granularity granularity = Granularity::whole;
   kernels::SmoothingKernel<T, Dim> kernel;
   FluidParams fluid;
   kernels::Backend backend = kernels::Backend::simd;
+  kernels::PairOnceRunner<T> runner{};
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
-    fluid_momentum(cells, kernel, v, fluid, backend, block);
+    if (backend == kernels::Backend::simd && covers_all(cells, block))
+      fluid_momentum_each_pair_once(cells, kernel, v, fluid, runner);
+    else
+      fluid_momentum(cells, kernel, v, fluid, backend, block);
   }
 };
 

@@ -1,0 +1,259 @@
+// The each-pair-once driver (kernels/pair_once.hpp) on the fluid's continuity and momentum
+// passes, against the scalar gather (the reference, which visits every pair from both sides):
+// a jittered box of fluid, wall, solid and detached particles, with random densities,
+// pressures, masses and velocities, in 2D and 3D, periodic and not, and the chunks cut so
+// small that most chunk edges and many batches cross one. Also: the bits on 1 and 2 threads,
+// momentum conservation, the chunks recut for a rebuilt cell list, and the stages' choice of
+// driver.
+
+#include "biosph/graph/parallel.hpp"
+#include "biosph/physics/fluid.hpp"
+#include "support/point_sets.hpp"
+
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <cstring>
+#include <random>
+#include <string>
+#include <vector>
+
+using namespace biosph;
+using namespace biosph::kernels;
+namespace bt = biosph::test;
+
+namespace {
+
+template <int Dim>
+struct MixedBox {
+  using T = double;
+  static constexpr T dx = 1;
+  SmoothingKernel<T, Dim> kernel = SmoothingKernel<T, Dim>::from_spacing(dx, 1.5);
+  physics::FluidParams fluid;
+  ParticleBuffer<T, Dim> buf;
+  CellList<T, Dim> cells;
+
+  MixedBox(int n, bool periodic)
+      : cells(set(n, periodic).grid) {
+    bt::fill(buf, set(n, periodic), dx);
+    fluid.sound_speed = 10;
+    fluid.dynamic_viscosity = 1e-3;
+    fluid.interface_solids = true;
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<T> u(-1, 1);
+    std::uniform_int_distribution<int> phase(0, 9);
+    for (std::size_t k = 0; k < buf.size(); ++k) {
+      const int p = phase(rng); // 6 in 10 fluid, then wall, biofilm, detached
+      buf.template span<field::PhaseTag>()[k] = std::uint8_t(p < 6   ? Phase::fluid
+                                                             : p < 8 ? Phase::wall
+                                                             : p < 9 ? Phase::biofilm
+                                                                     : Phase::detached);
+      buf.template span<field::Mass>()[k] = 1000 * (1 + T(0.1) * u(rng));
+      buf.template span<field::Density>()[k] = 1000 * (1 + T(0.01) * u(rng));
+      buf.template span<field::Pressure>()[k] = 100 * u(rng);
+      buf.template span<field::InterfaceDensity>()[k] = 1000 * (1 + T(0.01) * u(rng));
+      buf.template span<field::InterfacePressure>()[k] = 100 * u(rng);
+      buf.template span<field::DensityRate>()[k] = 12345; // left alone where not wanted
+      for (int d = 0; d < Dim; ++d) {
+        buf.template span<field::Velocity>(d)[k] = u(rng);
+        buf.template span<field::MirrorVelocity>(d)[k] = u(rng);
+        buf.template span<field::Acceleration>(d)[k] = u(rng); // the momentum pass adds to it
+      }
+    }
+    cells.rebuild(buf);
+  }
+  static bt::PointSet<T, Dim> set(int n, bool periodic) {
+    const SmoothingKernel<T, Dim> w = SmoothingKernel<T, Dim>::from_spacing(dx, 1.5);
+    return bt::lattice<T, Dim>(n, dx, w.support() + T(0.2), T(0.6), periodic);
+  }
+
+  /// density rate, then acceleration, of every particle
+  std::vector<T> outputs() const {
+    std::vector<T> out(buf.template span<field::DensityRate>().begin(),
+                       buf.template span<field::DensityRate>().end());
+    for (int d = 0; d < Dim; ++d)
+      out.insert(out.end(), buf.template span<field::Acceleration>(d).begin(),
+                 buf.template span<field::Acceleration>(d).end());
+    return out;
+  }
+  /// Both passes: the scalar gather, or each pair once with `runner`.
+  std::vector<T> run(Backend backend, const PairOnceRunner<T>& runner = PairOnceRunner<T>()) {
+    MixedBox copy = *this;
+    const auto continuity = physics::make_view<physics::FluidContinuityView<T, Dim>>(copy.buf);
+    const auto momentum = physics::make_view<physics::MomentumView<T, Dim>>(copy.buf);
+    if (backend == Backend::scalar) {
+      physics::fluid_continuity(copy.cells, kernel, continuity, fluid, backend, all_cells(cells));
+      physics::fluid_momentum(copy.cells, kernel, momentum, fluid, backend, all_cells(cells));
+    } else {
+      physics::fluid_continuity_each_pair_once(copy.cells, kernel, continuity, fluid, runner);
+      physics::fluid_momentum_each_pair_once(copy.cells, kernel, momentum, fluid, runner);
+    }
+    return copy.outputs();
+  }
+};
+
+/// `chunks` chunks of at least `min_particles` each, on oneTBB.
+template <class T>
+PairOnceRunner<T> chunked(std::size_t chunks, std::size_t min_particles) {
+  PairOnceRunner<T> r(graph::parallel_chunks(1));
+  r.scratch->max_chunks = chunks;
+  r.scratch->min_chunk_particles = min_particles;
+  return r;
+}
+
+template <int Dim>
+void check_against_gather(int n, bool periodic) {
+  MixedBox<Dim> box(n, periodic);
+  const auto reference = box.run(Backend::scalar);
+  const auto& phase = box.buf.template span<field::PhaseTag>();
+  const std::size_t count = box.buf.size();
+  double largest = 0;
+  for (double v : reference)
+    largest = std::max(largest, std::abs(v));
+  for (std::size_t chunks : {1, 3, 8, 40}) {
+    const auto once = box.run(Backend::simd, chunked<double>(chunks, 16));
+    double worst = 0;
+    std::size_t changed = 0, touched = 0;
+    for (std::size_t i = 0; i < reference.size(); ++i) {
+      const std::size_t k = i % count;
+      const bool wanted =
+          phase[k] == std::uint8_t(Phase::fluid) || phase[k] == std::uint8_t(Phase::detached);
+      if (!wanted) { // walls and solids keep their own rate and acceleration, bit for bit
+        touched += std::memcmp(&once[i], &reference[i], sizeof(double)) != 0;
+        continue;
+      }
+      worst = std::max(worst, std::abs(once[i] - reference[i]));
+      changed +=
+          once[i] !=
+          (i < count ? 12345.0 : box.buf.template span<field::Acceleration>(int(i / count - 1))[k]);
+    }
+    // Each sum has 20-90 terms, each within a few ulp: well under 45 ulp (1e-14) of the largest
+    // value in all (the differences seen are below one ulp).
+    const std::string scene = std::to_string(Dim) + "D " + (periodic ? "periodic" : "walled");
+    MESSAGE(scene << ", " << chunks << " chunks: largest difference " << worst / largest
+                  << " of the largest value");
+    CHECK(worst <= 1e-14 * largest);
+    CHECK(touched == 0);
+    CHECK(changed > count / 2); // the passes did write the fluid's sums
+  }
+}
+
+} // namespace
+
+TEST_CASE("each pair once: the fluid's continuity and momentum equal the scalar gather's") {
+  check_against_gather<2>(30, true);
+  check_against_gather<2>(30, false);
+  check_against_gather<3>(11, true);
+}
+
+TEST_CASE("each pair once gives the same bits on 1 and 2 threads for a fixed chunk count") {
+  MixedBox<2> box(40, true);
+  const auto serial = [] {
+    PairOnceRunner<double> r; // serial_for
+    r.scratch->min_chunk_particles = 100;
+    return r;
+  }();
+  std::vector<double> one, two;
+  {
+    graph::ThreadLimit limit{1};
+    one = box.run(Backend::simd, serial);
+  }
+  {
+    graph::ThreadLimit limit{2};
+    two = box.run(Backend::simd, chunked<double>(8, 100));
+  }
+  REQUIRE(one.size() == two.size());
+  CHECK(std::memcmp(one.data(), two.data(), one.size() * sizeof(double)) == 0);
+  // and a second pass on the same scratch repeats itself
+  const auto runner = chunked<double>(8, 100);
+  CHECK(box.run(Backend::simd, runner) == box.run(Backend::simd, runner));
+}
+
+TEST_CASE("each pair once conserves the fluid's momentum pair by pair") {
+  MixedBox<2> box(30, true);
+  auto phase = box.buf.template span<field::PhaseTag>();
+  std::fill(phase.begin(), phase.end(), std::uint8_t(Phase::fluid));
+  auto a0 = box.buf.template span<field::Acceleration>(0);
+  auto a1 = box.buf.template span<field::Acceleration>(1);
+  std::fill(a0.begin(), a0.end(), 0.0);
+  std::fill(a1.begin(), a1.end(), 0.0);
+  const auto out = box.run(Backend::simd, chunked<double>(8, 16));
+  const std::size_t n = box.buf.size();
+  const auto& m = box.buf.template span<field::Mass>();
+  for (int d = 0; d < 2; ++d) {
+    double total = 0, scale = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      total += m[i] * out[(d + 1) * n + i];
+      scale += std::abs(m[i] * out[(d + 1) * n + i]);
+    }
+    MESSAGE("sum m a along " << d << ": " << total / scale << " of sum m |a|");
+    CHECK(std::abs(total) <= 1e-13 * scale);
+  }
+}
+
+TEST_CASE("each pair once keeps its chunks between passes and recuts them for a rebuilt table") {
+  MixedBox<2> box(30, true);
+  const auto runner = chunked<double>(8, 16);
+  const auto largest = [](const std::vector<double>& v) {
+    double m = 0;
+    for (double x : v)
+      m = std::max(m, std::abs(x));
+    return m;
+  };
+  const auto worst = [](const std::vector<double>& a, const std::vector<double>& b) {
+    double w = 0;
+    for (std::size_t i = 0; i < a.size(); ++i)
+      w = std::max(w, std::abs(a[i] - b[i]));
+    return w;
+  };
+  const auto first = box.run(Backend::simd, runner);
+  const auto table = runner.scratch->table;
+  CHECK(worst(first, box.run(Backend::scalar)) <= 1e-14 * largest(first));
+  // The particles move by up to 0.45 dx and the same cell list is rebuilt in place: the same
+  // particle count, so the same chunk count, but other cells, ranges and reach.
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-0.45, 0.45);
+  for (int d = 0; d < 2; ++d)
+    for (double& x : box.buf.template span<field::Position>(d))
+      x += u(rng);
+  box.cells.rebuild(box.buf);
+  REQUIRE(box.cells.table_id() != table);
+  const auto moved = box.run(Backend::simd, runner);
+  CHECK(runner.scratch->table == box.cells.table_id());
+  const auto reference = box.run(Backend::scalar);
+  MESSAGE("after the rebuild: largest difference " << worst(moved, reference) / largest(reference)
+                                                   << " of the largest value");
+  CHECK(worst(moved, reference) <= 1e-14 * largest(reference));
+}
+
+TEST_CASE("the fluid's pair stages run each pair once over all cells and the gather over a part") {
+  MixedBox<2> box(30, true);
+  const auto reference = box.run(Backend::scalar);
+  double largest = 0;
+  for (double v : reference)
+    largest = std::max(largest, std::abs(v));
+  // Through the stages: all cells at once (as the pipeline calls a whole stage), or blocks of
+  // 7 cells, as a host with its own loop would; either way the sums equal the gather's.
+  for (bool whole : {true, false}) {
+    MixedBox<2> copy = box;
+    const physics::FluidContinuityStage<double, 2> continuity{box.kernel, box.fluid};
+    const physics::FluidMomentumStage<double, 2> momentum{box.kernel, box.fluid};
+    const auto cv = physics::make_view<physics::FluidContinuityView<double, 2>>(copy.buf);
+    const auto mv = physics::make_view<physics::MomentumView<double, 2>>(copy.buf);
+    const std::size_t cells = copy.cells.cell_count(), step = whole ? cells : 7;
+    for (std::size_t b = 0; b < cells; b += step) {
+      const CellBlock block{b, std::min(cells, b + step)};
+      continuity(cv, copy.cells, block, physics::StepInfo{});
+      momentum(mv, copy.cells, block, physics::StepInfo{});
+    }
+    const auto out = copy.outputs();
+    double worst = 0;
+    for (std::size_t i = 0; i < out.size(); ++i)
+      worst = std::max(worst, std::abs(out[i] - reference[i]));
+    MESSAGE(std::string(whole ? "all cells" : "blocks of 7 cells")
+            << ": largest difference " << worst / largest);
+    CHECK(worst <= 1e-14 * largest);
+    // each pair once ran only for the whole call: its scratch holds chunks only then
+    CHECK(momentum.runner.scratch->chunks.empty() == !whole);
+  }
+}
