@@ -226,41 +226,17 @@ template void fluid_momentum(const kernels::CellList<double, 3>&,
                              const MomentumView<double, 3>&, const FluidParams&, kernels::Backend,
                              CellBlock);
 
-template void fluid_continuity_each_pair_once(const kernels::CellList<float, 2>&,
-                                              const kernels::SmoothingKernel<float, 2>&,
-                                              const FluidContinuityView<float, 2>&,
-                                              const FluidParams&,
-                                              const kernels::PairOnceRunner<float>&);
-template void fluid_momentum_each_pair_once(const kernels::CellList<float, 2>&,
-                                            const kernels::SmoothingKernel<float, 2>&,
-                                            const MomentumView<float, 2>&, const FluidParams&,
-                                            const kernels::PairOnceRunner<float>&);
-template void fluid_continuity_each_pair_once(const kernels::CellList<float, 3>&,
-                                              const kernels::SmoothingKernel<float, 3>&,
-                                              const FluidContinuityView<float, 3>&,
-                                              const FluidParams&,
-                                              const kernels::PairOnceRunner<float>&);
-template void fluid_momentum_each_pair_once(const kernels::CellList<float, 3>&,
-                                            const kernels::SmoothingKernel<float, 3>&,
-                                            const MomentumView<float, 3>&, const FluidParams&,
-                                            const kernels::PairOnceRunner<float>&);
-template void fluid_continuity_each_pair_once(const kernels::CellList<double, 2>&,
-                                              const kernels::SmoothingKernel<double, 2>&,
-                                              const FluidContinuityView<double, 2>&,
-                                              const FluidParams&,
-                                              const kernels::PairOnceRunner<double>&);
-template void fluid_momentum_each_pair_once(const kernels::CellList<double, 2>&,
-                                            const kernels::SmoothingKernel<double, 2>&,
-                                            const MomentumView<double, 2>&, const FluidParams&,
-                                            const kernels::PairOnceRunner<double>&);
-template void fluid_continuity_each_pair_once(const kernels::CellList<double, 3>&,
-                                              const kernels::SmoothingKernel<double, 3>&,
-                                              const FluidContinuityView<double, 3>&,
-                                              const FluidParams&,
-                                              const kernels::PairOnceRunner<double>&);
-template void fluid_momentum_each_pair_once(const kernels::CellList<double, 3>&,
-                                            const kernels::SmoothingKernel<double, 3>&,
-                                            const MomentumView<double, 3>&, const FluidParams&,
-                                            const kernels::PairOnceRunner<double>&);
+#define BIOSPH_EACH_PAIR_ONCE(T, D)                                                                \
+  template void fluid_continuity_each_pair_once(                                                   \
+      const kernels::CellList<T, D>&, const kernels::SmoothingKernel<T, D>&,                       \
+      const FluidContinuityView<T, D>&, const FluidParams&, const kernels::PairOnceRunner<T>&);    \
+  template void fluid_momentum_each_pair_once(                                                     \
+      const kernels::CellList<T, D>&, const kernels::SmoothingKernel<T, D>&,                       \
+      const MomentumView<T, D>&, const FluidParams&, const kernels::PairOnceRunner<T>&);
+BIOSPH_EACH_PAIR_ONCE(float, 2)
+BIOSPH_EACH_PAIR_ONCE(float, 3)
+BIOSPH_EACH_PAIR_ONCE(double, 2)
+BIOSPH_EACH_PAIR_ONCE(double, 3)
+#undef BIOSPH_EACH_PAIR_ONCE
 
 } // namespace biosph::physics

@@ -191,7 +191,7 @@ TEST_CASE("each pair once conserves the fluid's momentum pair by pair") {
   }
 }
 
-TEST_CASE("each pair once keeps its chunks between passes and recuts them for a rebuilt table") {
+TEST_CASE("each pair once recuts its chunks for a cell list rebuilt in place") {
   MixedBox<2> box(30, true);
   const auto runner = chunked<double>(8, 16);
   const auto largest = [](const std::vector<double>& v) {

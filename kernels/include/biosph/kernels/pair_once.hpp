@@ -71,7 +71,6 @@ struct PairOnceScratch {
     std::size_t cell_begin = 0, cell_end = 0; ///< its cells
     std::size_t first = 0, last = 0;          ///< its particles
     std::vector<Interval> reach;              ///< sorted, disjoint
-    bool reach_found = false;                 ///< for the cells split() last cut
     /// terms x stride sums indexed by particle, of which only [first, last) and `reach` (each
     /// with a batch of padding for the lanes past a range) are cleared and read. Left
     /// uninitialised elsewhere, so its untouched pages cost no memory.
@@ -112,7 +111,6 @@ struct PairOnceScratch {
           ++k;
       }
       ch.cell_end = k;
-      ch.reach_found = false;
       ch.first = ch.cell_begin < groups ? cells.cell_particles(ch.cell_begin).first : n;
       ch.last =
           ch.cell_end > ch.cell_begin ? cells.cell_particles(ch.cell_end - 1).second : ch.first;
@@ -120,15 +118,13 @@ struct PairOnceScratch {
         ch.capacity = std::size_t(terms) * stride;
         ch.sums.reset(new T[ch.capacity]);
       }
+      find_reach(cells, ch);
     }
   }
 
   /// Clears chunk `ch`'s sums over its own particles and its reach, each with `lanes` of
-  /// padding, finding the reach first if this table's has not been found.
-  template <class Cells>
-  void prepare(const Cells& cells, Chunk& ch, int terms, std::size_t lanes) const {
-    if (!ch.reach_found)
-      find_reach(cells, ch);
+  /// padding.
+  void prepare(Chunk& ch, int terms, std::size_t lanes) const {
     for (int t = 0; t < terms; ++t) {
       T* s = ch.term(t, stride);
       std::fill(s + ch.first, s + ch.last + lanes, T(0));
@@ -137,8 +133,8 @@ struct PairOnceScratch {
     }
   }
 
-  /// The particles past chunk `ch` that its stencils reach, merged and sorted: it depends on
-  /// the cell table only, so prepare() finds it once per table (a tenth of a light pass).
+  /// The particles past chunk `ch` that its stencils reach, merged and sorted. It depends on
+  /// the cell table only; found in every pass, it cost a tenth of a light pass.
   template <class Cells>
   static void find_reach(const Cells& cells, Chunk& ch) {
     ch.reach.clear();
@@ -156,7 +152,6 @@ struct PairOnceScratch {
         ch.reach[merged++] = iv;
     }
     ch.reach.resize(merged);
-    ch.reach_found = true;
   }
 };
 
@@ -201,7 +196,7 @@ void walk_chunk(const Cells& cells, const std::type_identity_t<PositionArrays<T,
   const Eval eval = evaluator;
   const PositionArrays<T, Dim> x = positions;
   const ShapedKernel<Shape, T, Dim> kernel = shaped_kernel;
-  scratch.prepare(cells, ch, terms, L);
+  scratch.prepare(ch, terms, L);
   std::array<T*, terms> sums;
   for (int t = 0; t < terms; ++t)
     sums[t] = ch.term(t, scratch.stride);
