@@ -203,19 +203,17 @@ void ReferenceNeighbours<T, Dim>::build(const kernels::SmoothingKernel<T, Dim>& 
 
 namespace {
 
-/// The gather over the reference list: each listed solid particle a of [first, last) sums the
-/// evaluator's contributions over its listed pairs in list order (so the sums are bit-identical
-/// for any block split and any particle order) and stores them, as kernels::gather_scalar does
-/// over the cell list.
+/// The gather over the reference list: each listed solid particle a of rows [row, row_end)
+/// sums the evaluator's contributions over its listed pairs in list order (so the sums are
+/// bit-identical for any split of the rows and any particle order) and stores them, as
+/// kernels::gather_scalar does over the cell list.
 template <kernels::Real T, int Dim, class Eval>
 void gather_reference(const typename ReferenceNeighbours<T, Dim>::Bound& list,
                       const std::array<const T*, Dim>& x, const std::array<T, Dim>& period,
-                      const Eval& eval, std::size_t first, std::size_t last) {
-  using Row = typename ReferenceNeighbours<T, Dim>::Row;
-  const auto by_index = [](const Row& r, std::size_t i) { return r.index < i; };
-  const Row* row = std::lower_bound(list.rows_begin, list.rows_end, first, by_index);
+                      const Eval& eval, const typename ReferenceNeighbours<T, Dim>::Row* row,
+                      const typename ReferenceNeighbours<T, Dim>::Row* row_end) {
   const kernels::Broadcast<T> ld;
-  for (; row != list.rows_end && row->index < last; ++row) {
+  for (; row != row_end; ++row) {
     const std::size_t a = row->index;
     if (!eval.wants(a)) // no longer a solid particle
       continue;
@@ -246,10 +244,13 @@ void gather_reference(const typename ReferenceNeighbours<T, Dim>::Bound& list,
   }
 }
 
-/// Binds the setting's list to the view and runs eval over the solid particles of `block`.
+/// Binds the setting's list to the view and runs eval over the solid particles of `block`, their
+/// rows split into chunks by `parallel` (a block of every cell holds every solid row: the split
+/// then balances threads however the solid lies in the cells).
 template <kernels::Real T, int Dim, class Eval, class ViewT>
 void run_reference_pass(const kernels::CellList<T, Dim>& cells, const ReferenceSetting<T, Dim>& s,
-                        const ViewT& view, Eval& eval, CellBlock block) {
+                        const ViewT& view, Eval& eval, CellBlock block,
+                        const kernels::ParallelFor& parallel) {
   s.solid.validate();
   cells.check(view.generation());
   view.validate();
@@ -266,36 +267,45 @@ void run_reference_pass(const kernels::CellList<T, Dim>& cells, const ReferenceS
   particles.reference = view.template get_all<fld::ReferencePosition>();
   const auto list = s.neighbours->bind(s.kernel, s.period, particles);
   const auto [first, last] = particle_range(cells, block);
-  gather_reference<T, Dim>(list, view.template get_all<fld::Position>(), s.period, eval, first,
-                           last);
+  using Row = typename ReferenceNeighbours<T, Dim>::Row;
+  const auto by_index = [](const Row& r, std::size_t i) { return r.index < i; };
+  const Row* begin = std::lower_bound(list.rows_begin, list.rows_end, first, by_index);
+  const Row* end = std::lower_bound(begin, list.rows_end, last, by_index);
+  const auto x = view.template get_all<fld::Position>();
+  parallel(std::size_t(end - begin), [&](std::size_t r0, std::size_t r1) {
+    gather_reference<T, Dim>(list, x, s.period, eval, begin + r0, begin + r1);
+  });
 }
 
 } // namespace
 
 template <kernels::Real T, int Dim>
 void reference_rates(const kernels::CellList<T, Dim>& cells, const ReferenceSetting<T, Dim>& s,
-                     const ReferenceRatesView<T, Dim>& view, CellBlock block) {
+                     const ReferenceRatesView<T, Dim>& view, CellBlock block,
+                     const kernels::ParallelFor& parallel) {
   ReferenceKinematics<T, Dim, true> eval;
   eval.velocity = view.template get_all<fld::Velocity>();
   eval.density = view.template get<fld::Density>();
   eval.first = view.template get_all<fld::VelocityGradient>();
   eval.density_rate = view.template get<fld::DensityRate>();
-  run_reference_pass(cells, s, view, eval, block);
+  run_reference_pass(cells, s, view, eval, block, parallel);
 }
 
 template <kernels::Real T, int Dim>
 void reference_deformation(const kernels::CellList<T, Dim>& cells,
                            const ReferenceSetting<T, Dim>& s,
-                           const ReferenceDeformationView<T, Dim>& view, CellBlock block) {
+                           const ReferenceDeformationView<T, Dim>& view, CellBlock block,
+                           const kernels::ParallelFor& parallel) {
   ReferenceKinematics<T, Dim, false> eval;
   eval.first = view.template get_all<fld::DeformationGradient>();
   eval.second = view.template get_all<fld::GradientCorrection>();
-  run_reference_pass(cells, s, view, eval, block);
+  run_reference_pass(cells, s, view, eval, block, parallel);
 }
 
 template <kernels::Real T, int Dim>
 void reference_momentum(const kernels::CellList<T, Dim>& cells, const ReferenceSetting<T, Dim>& s,
-                        const ReferenceMomentumView<T, Dim>& view, CellBlock block) {
+                        const ReferenceMomentumView<T, Dim>& view, CellBlock block,
+                        const kernels::ParallelFor& parallel) {
   ReferenceMomentum<T, Dim> eval;
   eval.velocity = view.template get_all<fld::Velocity>();
   eval.stress_term = view.template get_all<fld::StressTerm>();
@@ -310,17 +320,19 @@ void reference_momentum(const kernels::CellList<T, Dim>& cells, const ReferenceS
   eval.hourglass =
       T(s.solid.hourglass * s.solid.youngs_modulus / (2 * s.solid.rho0 * s.solid.rho0));
   eval.tiny = T(1e-12) * h * h;
-  run_reference_pass(cells, s, view, eval, block);
+  run_reference_pass(cells, s, view, eval, block, parallel);
 }
 
 #define BIOSPH_REFERENCE_PASSES(T, D)                                                              \
   template void reference_rates(const kernels::CellList<T, D>&, const ReferenceSetting<T, D>&,     \
-                                const ReferenceRatesView<T, D>&, CellBlock);                       \
-  template void reference_deformation(const kernels::CellList<T, D>&,                              \
-                                      const ReferenceSetting<T, D>&,                               \
-                                      const ReferenceDeformationView<T, D>&, CellBlock);           \
+                                const ReferenceRatesView<T, D>&, CellBlock,                        \
+                                const kernels::ParallelFor&);                                      \
+  template void reference_deformation(                                                             \
+      const kernels::CellList<T, D>&, const ReferenceSetting<T, D>&,                               \
+      const ReferenceDeformationView<T, D>&, CellBlock, const kernels::ParallelFor&);              \
   template void reference_momentum(const kernels::CellList<T, D>&, const ReferenceSetting<T, D>&,  \
-                                   const ReferenceMomentumView<T, D>&, CellBlock);
+                                   const ReferenceMomentumView<T, D>&, CellBlock,                  \
+                                   const kernels::ParallelFor&);
 BIOSPH_REFERENCE_PASSES(float, 2)
 BIOSPH_REFERENCE_PASSES(float, 3)
 BIOSPH_REFERENCE_PASSES(double, 2)

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <map>
 #include <set>
+#include <vector>
 
 using namespace biosph;
 using namespace biosph::kernels;
@@ -350,4 +351,57 @@ TEST_CASE("total-Lagrangian neighbours: a pair stretched past the cutoff keeps a
   MESSAGE("stretched 1.8x: C0 moved by at most " << worst_c0 << ", F off by at most " << worst_f);
   CHECK(worst_c0 < 1e-12);
   CHECK(worst_f < 1e-12);
+}
+
+// The stages run once over every cell and split the rows through their ParallelFor: any split
+// and any thread count give the serial pass's bits, since each row sums in its list's order.
+TEST_CASE("total-Lagrangian passes: rows split in chunks on threads give the serial bits") {
+  AffineBlock b;
+  CellList<double, 2> cells(b.grid);
+  cells.rebuild(b.buf);
+  for (std::size_t i = 0; i < b.buf.size(); ++i)
+    for (int c = 0; c < 4; ++c)
+      b.buf.span<field::StressTerm>(c)[i] = 1e3 * (c + 1) * b.buf.span<field::Position>(c % 2)[i];
+  // every output of the three passes, after running them with `parallel`
+  auto outputs = [&](const kernels::ParallelFor& parallel) {
+    const physics::CellBlock all{0, cells.cell_count()};
+    for (std::size_t i = 0; i < b.buf.size(); ++i)
+      for (int d = 0; d < 2; ++d)
+        b.buf.span<field::Acceleration>(d)[i] = 0;
+    physics::reference_rates(cells, b.setting,
+                             physics::make_view<physics::ReferenceRatesView<double, 2>>(b.buf), all,
+                             parallel);
+    physics::reference_deformation(
+        cells, b.setting, physics::make_view<physics::ReferenceDeformationView<double, 2>>(b.buf),
+        all, parallel);
+    physics::reference_momentum(
+        cells, b.setting, physics::make_view<physics::ReferenceMomentumView<double, 2>>(b.buf), all,
+        parallel);
+    std::vector<double> out;
+    for (std::size_t i = 0; i < b.buf.size(); ++i) {
+      for (int c = 0; c < 4; ++c) {
+        out.push_back(b.buf.span<field::VelocityGradient>(c)[i]);
+        out.push_back(b.buf.span<field::DeformationGradient>(c)[i]);
+        out.push_back(b.buf.span<field::GradientCorrection>(c)[i]);
+      }
+      out.push_back(b.buf.span<field::DensityRate>()[i]);
+      for (int d = 0; d < 2; ++d)
+        out.push_back(b.buf.span<field::Acceleration>(d)[i]);
+    }
+    return out;
+  };
+  const auto serial = outputs(kernels::serial_for);
+  std::size_t nonzero = 0;
+  for (const double v : serial)
+    nonzero += v != 0;
+  CHECK(nonzero > serial.size() / 2); // the passes wrote something to compare
+  for (const std::size_t threads : {std::size_t(1), std::size_t(2)}) {
+    graph::ThreadLimit limit{threads};
+    for (const std::size_t grain : {std::size_t(1), std::size_t(7), std::size_t(64)}) {
+      const auto split = outputs(graph::parallel_chunks(grain));
+      CAPTURE(threads);
+      CAPTURE(grain);
+      CHECK(split == serial);
+    }
+  }
 }

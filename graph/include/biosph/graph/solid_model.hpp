@@ -70,8 +70,10 @@ struct SolidModel : Discretisation<T, Dim> {
     physics::ReferenceSetting<T, Dim> ref{solid_kernel(), solid};
     for (int d = 0; d < Dim; ++d)
       ref.period[d] = domain.periodic[d] ? domain.upper[d] - domain.lower[d] : T(0);
+    // the reference passes split the solid's rows on oneTBB, 64 rows a chunk at least
+    const kernels::ParallelFor rows = parallel_chunks(64);
     if (reference)
-      vv.add_solid_rate_stage(physics::ReferenceRatesStage<T, Dim>{ref});
+      vv.add_solid_rate_stage(physics::ReferenceRatesStage<T, Dim>{ref, rows});
     else
       vv.add_solid_rate_stage(
           physics::SolidRatesStage<T, Dim>{w, wall_density(), solid.correct_gradient});
@@ -81,10 +83,10 @@ struct SolidModel : Discretisation<T, Dim> {
     vv.add_solid_state_stage(
         physics::SolidEquationOfState<T, Dim>{solid.bulk_modulus(Dim), solid.rho0, body_force});
     if (reference) {
-      vv.add_solid_state_stage(physics::ReferenceDeformationStage<T, Dim>{ref});
+      vv.add_solid_state_stage(physics::ReferenceDeformationStage<T, Dim>{ref, rows});
       vv.add_solid_state_stage(physics::ReferenceStressTerm<T, Dim>{
           solid.rho0, solid.correct_gradient, solid.correct_at_interface});
-      vv.add_solid_force_stage(physics::ReferenceMomentumStage<T, Dim>{ref});
+      vv.add_solid_force_stage(physics::ReferenceMomentumStage<T, Dim>{ref, rows});
     } else {
       vv.add_solid_state_stage(physics::SolidWallStressStage<T, Dim>{w, solid.rho0, body_force});
       vv.add_solid_state_stage(

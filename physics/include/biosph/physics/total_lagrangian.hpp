@@ -24,6 +24,7 @@
 #include "biosph/kernels/cell_list.hpp"
 #include "biosph/kernels/fields.hpp"
 #include "biosph/kernels/gather.hpp"
+#include "biosph/kernels/parallel_for.hpp"
 #include "biosph/kernels/particle_buffer.hpp"
 #include "biosph/kernels/smoothing_kernel.hpp"
 #include "biosph/physics/solid.hpp"
@@ -376,30 +377,42 @@ struct ReferenceSetting {
 };
 
 // The passes run over the solid particles of the cells of `block` (the cell list gives only
-// the block's particle range and the particles' order) and their reference neighbours.
+// the block's particle range and the particles' order) and their reference neighbours, those
+// particles' rows split into chunks by `parallel`. Each row sums in its list's order, so any
+// split gives the same bits.
 
 /// L and drho/dt of the solid particles of `block` (half step).
 template <kernels::Real T, int Dim>
 void reference_rates(const kernels::CellList<T, Dim>& cells, const ReferenceSetting<T, Dim>& s,
-                     const ReferenceRatesView<T, Dim>& view, CellBlock block);
+                     const ReferenceRatesView<T, Dim>& view, CellBlock block,
+                     const kernels::ParallelFor& parallel = kernels::serial_for);
 /// F and C0 of the solid particles of `block` (full step).
 template <kernels::Real T, int Dim>
 void reference_deformation(const kernels::CellList<T, Dim>& cells,
                            const ReferenceSetting<T, Dim>& s,
-                           const ReferenceDeformationView<T, Dim>& view, CellBlock block);
+                           const ReferenceDeformationView<T, Dim>& view, CellBlock block,
+                           const kernels::ParallelFor& parallel = kernels::serial_for);
 /// Adds the solid accelerations to the solid particles of `block`.
 template <kernels::Real T, int Dim>
 void reference_momentum(const kernels::CellList<T, Dim>& cells, const ReferenceSetting<T, Dim>& s,
-                        const ReferenceMomentumView<T, Dim>& view, CellBlock block);
+                        const ReferenceMomentumView<T, Dim>& view, CellBlock block,
+                        const kernels::ParallelFor& parallel = kernels::serial_for);
+
+// The stages run once over every cell (Granularity::whole) and split the solid's rows through
+// `parallel` (a model passes graph::parallel_chunks): a solid lies in few of the cell blocks a
+// per-block stage would get, so those blocks left one thread the work (the example 3.1 block
+// holds 900 of 21,200 particles).
 
 template <kernels::Real T, int Dim>
 struct ReferenceRatesStage {
   using view_type = ReferenceRatesView<T, Dim>;
   static constexpr const char* name = "reference_rates";
+  static constexpr Granularity granularity = Granularity::whole;
   ReferenceSetting<T, Dim> setting;
+  kernels::ParallelFor parallel = kernels::serial_for; ///< how the rows are split
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
-    reference_rates(cells, setting, v, block);
+    reference_rates(cells, setting, v, block, parallel);
   }
 };
 
@@ -407,10 +420,12 @@ template <kernels::Real T, int Dim>
 struct ReferenceDeformationStage {
   using view_type = ReferenceDeformationView<T, Dim>;
   static constexpr const char* name = "reference_deformation";
+  static constexpr Granularity granularity = Granularity::whole;
   ReferenceSetting<T, Dim> setting;
+  kernels::ParallelFor parallel = kernels::serial_for; ///< how the rows are split
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
-    reference_deformation(cells, setting, v, block);
+    reference_deformation(cells, setting, v, block, parallel);
   }
 };
 
@@ -418,10 +433,12 @@ template <kernels::Real T, int Dim>
 struct ReferenceMomentumStage {
   using view_type = ReferenceMomentumView<T, Dim>;
   static constexpr const char* name = "reference_momentum";
+  static constexpr Granularity granularity = Granularity::whole;
   ReferenceSetting<T, Dim> setting;
+  kernels::ParallelFor parallel = kernels::serial_for; ///< how the rows are split
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block, const StepInfo&) const {
-    reference_momentum(cells, setting, v, block);
+    reference_momentum(cells, setting, v, block, parallel);
   }
 };
 
