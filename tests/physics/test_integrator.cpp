@@ -1,4 +1,5 @@
 #include "biosph/graph/integrator.hpp"
+#include "biosph/physics/flux_drive.hpp"
 #include "biosph/physics/sph_stages.hpp"
 #include "biosph/physics/time_step.hpp"
 #include "support/point_sets.hpp"
@@ -118,6 +119,42 @@ TEST_CASE("integrator: a flux drive's acceleration joins g, scaled for solids, n
   CHECK(g_fluid[0] == doctest::Approx(0.25 + drive));
   CHECK(g_solid[0] == doctest::Approx(0.25 + 0.8 * drive));
   CHECK(g_fluid[1] == -1.5);
+}
+
+TEST_CASE("flux drive: its sums take fluid and detached particles only, in any count") {
+  // 8-lane partial sums: counts below, at and past a multiple of the lanes, against a
+  // long-double oracle over the same particles
+  for (const std::size_t n : {std::size_t(5), std::size_t(64), std::size_t(1003)}) {
+    ParticleBuffer<double, 2> buf;
+    buf.resize(n);
+    long double momentum = 0, force = 0, mass = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const Phase phase = Phase(i % 4); // fluid, biofilm, wall, detached in turn
+      const double m = 1 + 0.001 * double(i % 17), u = std::sin(0.1 * double(i)),
+                   a = std::cos(0.37 * double(i));
+      buf.span<field::PhaseTag>()[i] = std::uint8_t(phase);
+      buf.span<field::Mass>()[i] = m;
+      buf.span<field::Velocity>(0)[i] = u;
+      buf.span<field::Velocity>(1)[i] = 7; // another axis: not summed
+      buf.span<field::Acceleration>(0)[i] = a;
+      if (phase == Phase::fluid || phase == Phase::detached) {
+        momentum += (long double)m * u;
+        force += (long double)m * a;
+        mass += m;
+      }
+    }
+    const physics::FluxDriveParams params{0, 2.0, 0.5, 3.0, 4.0}; // axis, Q*, tau, L, rho0
+    const double rho0_L = 4.0 * 3.0;
+    physics::FluxDrive drive(params, 0.25);
+    CHECK(drive.flux(buf) == doctest::Approx(double(momentum) / rho0_L).epsilon(1e-14));
+    // a = e / tau - (<a> - a_p), e = (Q* rho0 L - sum m u) / M
+    const double e = (2.0 * rho0_L - double(momentum)) / double(mass);
+    const double expected = e / 0.5 - (double(force) / double(mass) - 0.25);
+    const auto a = drive.update(buf);
+    CHECK(a[0] == doctest::Approx(expected).epsilon(1e-13));
+    CHECK(a[1] == 0);
+    CHECK(drive.applied() == a[0]);
+  }
 }
 
 namespace {

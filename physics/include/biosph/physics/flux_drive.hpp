@@ -88,21 +88,39 @@ class FluxDrive {
   struct Sums {
     double momentum = 0, force = 0, mass = 0; ///< sum m u, sum m a along the axis, sum m
   };
+  /// The sums in `lanes` interleaved partial sums (particle i adds to lane i % lanes), added
+  /// in lane order at the end: the same bits on any machine and thread count, and a loop the
+  /// compiler vectorises. One running sum was a chain of dependent adds, 3 % of the example
+  /// 3.1 step, in which the other thread waits (docs/fsi.md, "Throughput").
   template <kernels::Real T, int Dim>
   Sums fluid_sums(const kernels::ParticleBuffer<T, Dim>& buf) const {
     namespace fld = kernels::field;
+    constexpr std::size_t lanes = 8;
     const auto phase = buf.template span<fld::PhaseTag>();
     const auto m = buf.template span<fld::Mass>();
     const auto u = buf.template span<fld::Velocity>(p_.axis);
     const auto acc = buf.template span<fld::Acceleration>(p_.axis);
+    std::array<double, lanes> momentum{}, force{}, mass{};
+    auto add = [&](std::size_t lane, std::size_t i) {
+      const bool fluid = phase[i] == std::uint8_t(kernels::Phase::fluid) ||
+                         phase[i] == std::uint8_t(kernels::Phase::detached);
+      const double mi = fluid ? double(m[i]) : 0.0;
+      momentum[lane] += mi * double(u[i]);
+      force[lane] += mi * double(acc[i]);
+      mass[lane] += mi;
+    };
+    const std::size_t n = buf.size(), full = n / lanes * lanes;
+    for (std::size_t i = 0; i < full; i += lanes)
+      for (std::size_t k = 0; k < lanes; ++k)
+        add(k, i + k);
+    for (std::size_t i = full; i < n; ++i)
+      add(i - full, i);
     Sums s;
-    for (std::size_t i = 0; i < buf.size(); ++i)
-      if (phase[i] == std::uint8_t(kernels::Phase::fluid) ||
-          phase[i] == std::uint8_t(kernels::Phase::detached)) {
-        s.momentum += double(m[i]) * double(u[i]);
-        s.force += double(m[i]) * double(acc[i]);
-        s.mass += double(m[i]);
-      }
+    for (std::size_t k = 0; k < lanes; ++k) {
+      s.momentum += momentum[k];
+      s.force += force[k];
+      s.mass += mass[k];
+    }
     return s;
   }
 
