@@ -79,6 +79,19 @@ bool wants_particle(const Eval& eval, std::size_t a) {
     return true;
 }
 
+/// The side of particle a, the one a driver holds while it walks a's neighbours: the
+/// evaluator's `load_own(a, ld)` where it has one (a load that adds terms of a alone, which
+/// the pair term then need not compute for every batch: a division in the loop costs as much
+/// as the batch's other arithmetic, and the compiler may not hoist it out of a loop that
+/// might not run), else its `load(a, ld)`.
+template <class Eval, class Ld>
+auto load_own_side(const Eval& eval, std::size_t a, const Ld& ld) {
+  if constexpr (requires { eval.load_own(a, ld); })
+    return eval.load_own(a, ld);
+  else
+    return eval.load(a, ld);
+}
+
 /// Positions of the particles a driver runs over (component pointers).
 template <Real T, int Dim>
 using PositionArrays = std::array<const T*, Dim>;
@@ -171,7 +184,7 @@ void gather_scalar(const Cells& cells, const std::type_identity_t<PositionArrays
     for (std::size_t a = first; a < last; ++a) {
       if (!wants_particle(eval, a))
         continue;
-      const auto side_a = eval.load(a, ld);
+      const auto side_a = load_own_side(eval, a, ld);
       std::array<T, terms> sum{};
       for (const auto& range : ranges) {
         std::array<T, Dim> xa;
@@ -214,7 +227,7 @@ void gather_simd(const Cells& cells, const std::type_identity_t<PositionArrays<T
     for (std::size_t a = first; a < last; ++a) {
       if (!wants_particle(eval, a))
         continue;
-      const auto side_a = eval.load(a, broadcast);
+      const auto side_a = load_own_side(eval, a, broadcast);
       std::array<B, terms> acc;
       acc.fill(B(T(0)));
       for (const auto& range : ranges) {

@@ -21,8 +21,8 @@
 // chunks and their reach depend on the cell table only, so they are found once per table
 // (CellList::table_id), not once per pass.
 //
-// An evaluator E provides what a gather evaluator does (load, store, terms, optionally wants
-// and kernel_terms), a Side with a member m (the weight m_b of the pair term), and
+// An evaluator E provides what a gather evaluator does (load, store, terms, optionally wants,
+// load_own and kernel_terms), a Side with a member m (the weight m_b of the pair term), and
 //   static constexpr PairSymmetry symmetry;
 //   std::array<V, terms> pair(const Pair<V, Dim>&, const Side& a, const Side& b) const;  g_ab
 // with a gaining m_b g_ab and b gaining m_a g_ab (symmetric) or -m_a g_ab (antisymmetric).
@@ -205,7 +205,7 @@ void walk_chunk(const Cells& cells, const std::type_identity_t<PositionArrays<T,
     const auto [first_a, last_a] = cells.cell_particles(k);
     for (std::size_t a = first_a; a < last_a; ++a) {
       const bool a_wants = wants_particle(eval, a);
-      const auto side_a = eval.load(a, broadcast);
+      const auto side_a = load_own_side(eval, a, broadcast);
       const B m_a = B(reaction) * side_a.m;
       std::array<B, terms> acc;
       acc.fill(B(T(0)));

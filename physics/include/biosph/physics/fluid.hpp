@@ -225,6 +225,7 @@ template <class V, int Dim>
 struct FluidPairSide {
   V m, rho, p;
   std::array<V, Dim> v;
+  V p_over_rho2{}, inv_rho{}; ///< p / rho^2 and 1 / rho of a (add_own_terms); unset for b
 };
 template <int Dim, class T, class Ld>
 FluidPairSide<typename Ld::value_type, Dim>
@@ -236,20 +237,26 @@ load_fluid_pair_side(const FluidFacing<T>& facing, const std::array<const T*, Di
     s.v[d] = ld(velocity[d], k);
   return s;
 }
+/// Adds to a's side the terms of a alone that fluid_pair_term reads (the evaluators' load_own).
+template <class V, int Dim>
+void add_own_terms(FluidPairSide<V, Dim>& s) {
+  s.inv_rho = V(kernels::scalar_t<V>(1)) / s.rho;
+  s.p_over_rho2 = s.p / (s.rho * s.rho);
+}
 
 /// The pair term g_ab of the momentum equation: pressure (sec. 5, the erratum's sign) plus the
 /// Morris viscous term,
 ///   g_ab = -(p_a/rho_a^2 + p_b/rho_b^2) F r_ab + 2 mu F r^2 (v_a - v_b) / (rho_a rho_b (r^2+eps))
-/// both over the one denominator rho_b^2 (r^2 + eps): a single division per batch. a gains
-/// m_b g_ab and b gains -m_a g_ab (g_ab is odd in a, b: equal and opposite forces).
+/// both over the one denominator rho_b^2 (r^2 + eps): a single division per batch (a's terms
+/// p_a / rho_a^2 and 1 / rho_a come with a's side, add_own_terms). a gains m_b g_ab and b
+/// gains -m_a g_ab (g_ab is odd in a, b: equal and opposite forces).
 template <class V, int Dim, class Side, class T>
 std::array<V, Dim> fluid_pair_term(const kernels::Pair<V, Dim>& p, const Side& a, const Side& b,
                                    T two_mu, T eps) {
   const V r2e = p.r2 + V(eps);
   const V inv = V(T(1)) / (b.rho * b.rho * r2e);
-  const V pa = a.p / (a.rho * a.rho); // a's own terms: the compiler hoists them out of the loop
-  const V pressure_term = V(T(0)) - p.f * (pa + b.p * r2e * inv);
-  const V viscous = V(two_mu) * p.f * p.r2 * b.rho * inv / a.rho;
+  const V pressure_term = V(T(0)) - p.f * (a.p_over_rho2 + b.p * r2e * inv);
+  const V viscous = V(two_mu) * p.f * p.r2 * b.rho * inv * a.inv_rho;
   std::array<V, Dim> c;
   for (int d = 0; d < Dim; ++d)
     c[d] = pressure_term * p.r[d] + viscous * (a.v[d] - b.v[d]);
@@ -389,6 +396,12 @@ struct FluidMomentum {
   template <class Ld>
   Side<typename Ld::value_type> load(std::size_t k, const Ld& ld) const {
     return load_fluid_pair_side<Dim>(facing, mirror_velocity, k, ld);
+  }
+  template <class Ld>
+  Side<typename Ld::value_type> load_own(std::size_t k, const Ld& ld) const {
+    auto s = load(k, ld);
+    add_own_terms(s);
+    return s;
   }
   template <class V>
   std::array<V, terms> pair(const kernels::Pair<V, Dim>& p, const Side<V>& a,

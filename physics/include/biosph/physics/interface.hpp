@@ -40,6 +40,12 @@ struct InterfaceForce {
     s.fluid = phase_weight(ld(facing.phase, k), kernels::Phase::fluid);
     return s;
   }
+  template <class Ld>
+  Side<typename Ld::value_type> load_own(std::size_t k, const Ld& ld) const {
+    auto s = load(k, ld);
+    add_own_terms<typename Ld::value_type, Dim>(s);
+    return s;
+  }
   template <class V>
   std::array<V, terms> operator()(const kernels::Pair<V, Dim>& p, const Side<V>& a,
                                   const Side<V>& b) const {
