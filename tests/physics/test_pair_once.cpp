@@ -257,3 +257,39 @@ TEST_CASE("the fluid's pair stages run each pair once over all cells and the gat
     CHECK(momentum.runner.scratch->chunks.empty() == !whole);
   }
 }
+
+// The wall extrapolation's SIMD gather skips the batches that hold no fluid particle
+// (WallSums::contributes_any): the walls' and solids' p_w, v_w and interface flags are still
+// the scalar gather's, up to the order of the additions.
+TEST_CASE("wall extrapolation: the SIMD gather that skips batches without fluid is the scalar "
+          "one") {
+  for (const bool periodic : {false, true}) {
+    MixedBox<2> box(30, periodic);
+    auto extrapolate = [&](Backend backend) {
+      MixedBox<2> copy = box;
+      const auto view = physics::make_view<physics::WallView<double, 2>>(copy.buf);
+      physics::wall_extrapolation(copy.cells, box.kernel, view, box.fluid, {0.0, -9.81}, {},
+                                  backend, all_cells(copy.cells));
+      std::vector<double> out(copy.buf.span<field::Pressure>().begin(),
+                              copy.buf.span<field::Pressure>().end());
+      const auto pi = copy.buf.span<field::InterfacePressure>();
+      out.insert(out.end(), pi.begin(), pi.end());
+      for (int d = 0; d < 2; ++d)
+        out.insert(out.end(), copy.buf.span<field::MirrorVelocity>(d).begin(),
+                   copy.buf.span<field::MirrorVelocity>(d).end());
+      for (const std::uint8_t f : copy.buf.span<field::Flags>())
+        out.push_back(f);
+      return out;
+    };
+    const auto scalar = extrapolate(Backend::scalar), simd = extrapolate(Backend::simd);
+    REQUIRE(scalar.size() == simd.size());
+    double largest = 0, worst = 0;
+    for (std::size_t i = 0; i < scalar.size(); ++i) {
+      largest = std::max(largest, std::abs(scalar[i]));
+      worst = std::max(worst, std::abs(simd[i] - scalar[i]));
+    }
+    CAPTURE(periodic);
+    CHECK(largest > 0);
+    CHECK(worst <= 1e-14 * largest);
+  }
+}

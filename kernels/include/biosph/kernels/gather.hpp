@@ -67,6 +67,18 @@ constexpr bool skips_empty_batches() {
     return false;
 }
 
+/// Whether any lane of the neighbours at k can add to a sum: an evaluator may provide
+/// `bool contributes_any(std::size_t k, const Loader&) const` (the wall sums: a fluid lane),
+/// and the SIMD gather then skips the batches where none can (they would add zeros, so the
+/// sums are the same). Without it, every batch is evaluated.
+template <class Eval, class Ld>
+bool batch_contributes(const Eval& eval, std::size_t k, const Ld& ld) {
+  if constexpr (requires { eval.contributes_any(k, ld); })
+    return eval.contributes_any(k, ld);
+  else
+    return true;
+}
+
 /// Whether particle a takes part as the particle being updated: an evaluator may provide
 /// `bool wants(std::size_t a) const` (e.g. wall extrapolation updates wall particles only);
 /// without it, every particle does. Neighbours b are never filtered here (the evaluator
@@ -236,6 +248,8 @@ void gather_simd(const Cells& cells, const std::type_identity_t<PositionArrays<T
           xa[d] = B(x[d][a] - range.shift[d]);
         std::size_t b = range.begin;
         for (; b + L <= range.end; b += L) {
+          if (!batch_contributes(eval, b, consecutive))
+            continue;
           auto p = detail::pair_geometry<B, Dim, Consecutive<B>, T>(xa, x, b, consecutive);
           if constexpr (skips_empty_batches<Eval>())
             if (xsimd::none(p.r2 < cutoff2))
@@ -250,6 +264,8 @@ void gather_simd(const Cells& cells, const std::type_identity_t<PositionArrays<T
           const auto lane_valid = iota < B(T(rest));
           auto partial = [&](const auto& ld) {
             using Loader = std::decay_t<decltype(ld)>;
+            if (!batch_contributes(eval, b, ld))
+              return;
             auto p = detail::pair_geometry<B, Dim, Loader, T>(xa, x, b, ld);
             if constexpr (skips_empty_batches<Eval>())
               if (xsimd::none(lane_valid && (p.r2 < cutoff2)))

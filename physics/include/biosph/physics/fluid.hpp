@@ -312,6 +312,14 @@ struct WallSums {
            (fluid.interface_solids && phase[a] == std::uint8_t(kernels::Phase::biofilm));
   }
 
+  /// Only fluid neighbours add: a batch of walls or solids is skipped (the solid's inside, most
+  /// of a wall's stencil).
+  template <class Ld>
+  bool contributes_any(std::size_t k, const Ld& ld) const {
+    using V = typename Ld::value_type;
+    using S = kernels::scalar_t<V>;
+    return kernels::any_lane(ld(phase, k) == V(S(kernels::Phase::fluid)));
+  }
   template <class V>
   struct Side {
     V rho, fluid;
