@@ -8,6 +8,7 @@
 
 #include "biosph/graph/parallel.hpp"
 #include "biosph/physics/fluid.hpp"
+#include "biosph/physics/interface.hpp"
 #include "support/point_sets.hpp"
 
 #include <doctest/doctest.h>
@@ -258,30 +259,34 @@ TEST_CASE("the fluid's pair stages run each pair once over all cells and the gat
   }
 }
 
-// The wall extrapolation's SIMD gather skips the batches that hold no fluid particle
-// (WallSums::contributes_any): the walls' and solids' p_w, v_w and interface flags are still
-// the scalar gather's, up to the order of the additions.
-TEST_CASE("wall extrapolation: the SIMD gather that skips batches without fluid is the scalar "
-          "one") {
+// The wall extrapolation's and the interface force's SIMD gathers skip the batches that hold
+// no fluid particle (contributes_any): the walls' and solids' p_w, v_w, interface flags and
+// the solids' accelerations are still the scalar gather's, up to the order of the additions.
+TEST_CASE("wall extrapolation and interface force: the SIMD gathers that skip batches without "
+          "fluid are the scalar ones") {
   for (const bool periodic : {false, true}) {
     MixedBox<2> box(30, periodic);
-    auto extrapolate = [&](Backend backend) {
+    auto sums = [&](Backend backend) {
       MixedBox<2> copy = box;
-      const auto view = physics::make_view<physics::WallView<double, 2>>(copy.buf);
-      physics::wall_extrapolation(copy.cells, box.kernel, view, box.fluid, {0.0, -9.81}, {},
+      const auto wall = physics::make_view<physics::WallView<double, 2>>(copy.buf);
+      physics::wall_extrapolation(copy.cells, box.kernel, wall, box.fluid, {0.0, -9.81}, {},
                                   backend, all_cells(copy.cells));
-      std::vector<double> out(copy.buf.span<field::Pressure>().begin(),
-                              copy.buf.span<field::Pressure>().end());
-      const auto pi = copy.buf.span<field::InterfacePressure>();
-      out.insert(out.end(), pi.begin(), pi.end());
-      for (int d = 0; d < 2; ++d)
-        out.insert(out.end(), copy.buf.span<field::MirrorVelocity>(d).begin(),
-                   copy.buf.span<field::MirrorVelocity>(d).end());
+      const auto force = physics::make_view<physics::InterfaceView<double, 2>>(copy.buf);
+      physics::interface_force(copy.cells, box.kernel, force, box.fluid, true, backend,
+                               all_cells(copy.cells));
+      std::vector<double> out;
+      auto add = [&](const auto& span) { out.insert(out.end(), span.begin(), span.end()); };
+      add(copy.buf.span<field::Pressure>());
+      add(copy.buf.span<field::InterfacePressure>());
+      for (int d = 0; d < 2; ++d) {
+        add(copy.buf.span<field::MirrorVelocity>(d));
+        add(copy.buf.span<field::Acceleration>(d));
+      }
       for (const std::uint8_t f : copy.buf.span<field::Flags>())
         out.push_back(f);
       return out;
     };
-    const auto scalar = extrapolate(Backend::scalar), simd = extrapolate(Backend::simd);
+    const auto scalar = sums(Backend::scalar), simd = sums(Backend::simd);
     REQUIRE(scalar.size() == simd.size());
     double largest = 0, worst = 0;
     for (std::size_t i = 0; i < scalar.size(); ++i) {

@@ -27,6 +27,13 @@ struct InterfaceForce {
   bool wants(std::size_t a) const {
     return facing.phase[a] == std::uint8_t(kernels::Phase::biofilm);
   }
+  /// Only fluid neighbours push: a batch without one is skipped (the inside of the block).
+  template <class Ld>
+  bool contributes_any(std::size_t k, const Ld& ld) const {
+    using V = typename Ld::value_type;
+    using S = kernels::scalar_t<V>;
+    return kernels::any_lane(ld(facing.phase, k) == V(S(kernels::Phase::fluid)));
+  }
   template <class V>
   struct Side : FluidPairSide<V, Dim> {
     V fluid;
