@@ -5,11 +5,13 @@
 
 #include "biosph/graph/fluid_model.hpp"
 #include "biosph/physics/geometry.hpp"
+#include "biosph/physics/guard.hpp"
 
 #include <doctest/doctest.h>
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <sstream>
@@ -459,6 +461,70 @@ TEST_CASE("guard: a non-finite value or a particle outside the walls stops the r
   const auto id = d.buf.span<field::Id>()[3];
   const std::string expected = "particle " + std::to_string(id) + " left the domain";
   CHECK_THROWS_WITH_AS(d.vv->step(1e-4), doctest::Contains(expected.c_str()), graph::StageError);
+}
+
+// The guard's check is one loop without early exit; only a fault sends it to the sweeps that
+// name the particle. Every kind of fault, at a particle past the first batches, on the
+// periodic axis and on the bounded one, is still found and named.
+TEST_CASE("guard: its vectorised check misses no fault and names the particle") {
+  GridSpec<double, 2> grid;
+  grid.lower = {0, 0};
+  grid.upper = {1, 1};
+  grid.periodic = {true, false};
+  grid.cutoff = 0.1;
+  ParticleBuffer<double, 2> buf;
+  buf.resize(100);
+  for (std::size_t i = 0; i < buf.size(); ++i) {
+    buf.span<field::Position>(0)[i] = 0.005 + 0.0099 * double(i);
+    buf.span<field::Position>(1)[i] = 0.5;
+    buf.span<field::Velocity>(0)[i] = 1e-3;
+    buf.span<field::Velocity>(1)[i] = -1e-3;
+    buf.span<field::Density>()[i] = 1000;
+    buf.span<field::Id>()[i] = 1000 + i;
+  }
+  CellList<double, 2> cells(grid);
+  cells.rebuild(buf);
+  const physics::Guard<double, 2> guard{grid, 0.01};
+  auto check = [&] {
+    guard(physics::make_view<physics::Guard<double, 2>::view_type>(buf), cells, all_cells(cells),
+          physics::StepInfo{});
+  };
+  CHECK_NOTHROW(check());
+  const double inf = std::numeric_limits<double>::infinity(), nan = std::nan("");
+  struct Fault {
+    int field; // 0 position, 1 velocity, 2 density
+    int axis;
+    double value;
+    const char* says;
+  };
+  const Fault faults[] = {{0, 0, inf, "non-finite position or velocity"},
+                          {0, 0, nan, "non-finite position or velocity"},
+                          {0, 1, nan, "non-finite position or velocity"},
+                          {1, 0, -inf, "non-finite position or velocity"},
+                          {1, 1, nan, "non-finite position or velocity"},
+                          {0, 1, 1.02, "left the domain"},
+                          {0, 1, -0.02, "left the domain"},
+                          {2, 0, nan, "non-finite density"},
+                          {2, 0, inf, "non-finite density"}};
+  const std::size_t at = 77; // after the sort: some particle past the first batches
+  const std::string id = std::to_string(buf.span<field::Id>()[at]);
+  for (const Fault& f : faults) {
+    ParticleBuffer<double, 2> saved = buf;
+    (f.field == 0   ? buf.span<field::Position>(f.axis)
+     : f.field == 1 ? buf.span<field::Velocity>(f.axis)
+                    : buf.span<field::Density>())[at] = f.value;
+    CAPTURE(f.field);
+    CAPTURE(f.axis);
+    CAPTURE(f.value);
+    CHECK_THROWS_WITH_AS(check(), doctest::Contains(("particle " + id + " ").c_str()),
+                         physics::RunAborted);
+    CHECK_THROWS_WITH_AS(check(), doctest::Contains(f.says), physics::RunAborted);
+    buf = saved;
+  }
+  // inside the margin on the bounded axis, and anywhere along the periodic one, is sound
+  buf.span<field::Position>(1)[at] = 1.005;
+  buf.span<field::Position>(0)[at] = 5.0;
+  CHECK_NOTHROW(check());
 }
 
 TEST_CASE("3D Poiseuille between plates (periodic in x and z), coarse: the 3D path end to end") {

@@ -7,6 +7,7 @@
 #include "biosph/physics/stage.hpp"
 
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -37,6 +38,8 @@ struct Guard {
                   const StepInfo& info) const {
     namespace f = kernels::field;
     const auto [first, last] = particle_range(cells, block);
+    if (all_sound(v, first, last))
+      return; // the sweeps below only to name the culprit
     for (std::size_t i = first; i < last; ++i)
       for (int a = 0; a < Dim; ++a) {
         const T x = v.template get<f::Position>(a)[i];
@@ -51,6 +54,31 @@ struct Guard {
   }
 
  private:
+  // Whether every particle of [first, last) passes, as a loop without early exit that the
+  // compiler vectorises: x - x == 0 holds for finite x only, and a comparison with NaN is false.
+  // The sweeps that name a particle took 2 % of the example 3.1 step, one thread alone.
+  bool all_sound(const view_type& v, std::size_t first, std::size_t last) const {
+    namespace f = kernels::field;
+    bool bad = false;
+    for (int a = 0; a < Dim; ++a) {
+      const T* x = v.template get<f::Position>(a);
+      const T* u = v.template get<f::Velocity>(a);
+      const bool bounded = !domain.periodic[a];
+      const T lo = domain.lower[a] - margin, hi = domain.upper[a] + margin;
+      const T lower = bounded ? lo : -std::numeric_limits<T>::infinity();
+      const T upper = bounded ? hi : std::numeric_limits<T>::infinity();
+      int fault = 0; // | and & rather than || and &&: no branch in the loop
+      for (std::size_t i = first; i < last; ++i)
+        fault |=
+            !((x[i] - x[i] == T(0)) & (u[i] - u[i] == T(0)) & (x[i] >= lower) & (x[i] <= upper));
+      bad |= fault != 0;
+    }
+    const T* rho = v.template get<f::Density>();
+    int fault = 0;
+    for (std::size_t i = first; i < last; ++i)
+      fault |= !(rho[i] - rho[i] == T(0));
+    return !bad && fault == 0;
+  }
   [[noreturn]] static void fail(const view_type& v, std::size_t i, const char* what,
                                 const StepInfo& info) {
     namespace f = kernels::field;
