@@ -208,15 +208,24 @@ struct FluidFacing {
   }
 };
 
-/// Whether any lane of the particles at k (a scalar or a batch loader) is fluid or detached:
-/// the particles whose rate and acceleration the fluid's passes sum.
+/// Whether any lane of the particles at k (a scalar or a batch loader) is of phase `of`, or,
+/// with `or_detached`, detached.
 template <class Ld>
-bool any_fluid_lane(const std::uint8_t* phase, std::size_t k, const Ld& ld) {
+bool any_lane_of(const std::uint8_t* phase, std::size_t k, const Ld& ld, kernels::Phase of,
+                 bool or_detached = false) {
   using V = typename Ld::value_type;
   using S = kernels::scalar_t<V>;
   const V p = ld(phase, k);
-  return kernels::any_lane((p == V(S(kernels::Phase::fluid))) ||
-                           (p == V(S(kernels::Phase::detached))));
+  const auto match = p == V(S(of));
+  return or_detached ? kernels::any_lane(match || (p == V(S(kernels::Phase::detached))))
+                     : kernels::any_lane(match);
+}
+
+/// Whether any lane at k is fluid or detached: the particles whose rate and acceleration the
+/// fluid's passes sum.
+template <class Ld>
+bool any_fluid_lane(const std::uint8_t* phase, std::size_t k, const Ld& ld) {
+  return any_lane_of(phase, k, ld, kernels::Phase::fluid, true);
 }
 
 /// One side of a fluid pair: what FluidFacing sees, and the velocity of the viscous term
@@ -316,9 +325,7 @@ struct WallSums {
   /// of a wall's stencil).
   template <class Ld>
   bool contributes_any(std::size_t k, const Ld& ld) const {
-    using V = typename Ld::value_type;
-    using S = kernels::scalar_t<V>;
-    return kernels::any_lane(ld(phase, k) == V(S(kernels::Phase::fluid)));
+    return any_lane_of(phase, k, ld, kernels::Phase::fluid);
   }
   template <class V>
   struct Side {

@@ -30,9 +30,7 @@ struct InterfaceForce {
   /// Only fluid neighbours push: a batch without one is skipped (the inside of the block).
   template <class Ld>
   bool contributes_any(std::size_t k, const Ld& ld) const {
-    using V = typename Ld::value_type;
-    using S = kernels::scalar_t<V>;
-    return kernels::any_lane(ld(facing.phase, k) == V(S(kernels::Phase::fluid)));
+    return any_lane_of(facing.phase, k, ld, kernels::Phase::fluid);
   }
   template <class V>
   struct Side : FluidPairSide<V, Dim> {
