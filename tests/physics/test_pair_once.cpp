@@ -17,6 +17,7 @@
 #include <cstring>
 #include <random>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 using namespace biosph;
@@ -297,4 +298,126 @@ TEST_CASE("wall extrapolation and interface force: the SIMD gathers that skip ba
     CHECK(largest > 0);
     CHECK(worst <= 1e-14 * largest);
   }
+}
+
+namespace {
+
+/// An evaluator E walked `Block` particles a at a time (kernels::pair_block_of).
+template <class E, std::size_t Block>
+struct Blocked : E {
+  static constexpr std::size_t pair_block = Block;
+};
+
+/// The fluid's momentum and continuity evaluators over the box's fields, as fluid.cpp makes
+/// them.
+template <int Dim>
+struct BoxEvaluators {
+  using T = double;
+  physics::FluidMomentum<T, Dim> momentum;
+  physics::FluidContinuityRate<T, Dim> continuity;
+  explicit BoxEvaluators(MixedBox<Dim>& box) {
+    auto& buf = box.buf;
+    physics::FluidFacing<T> f;
+    f.mass = buf.template span<field::Mass>().data();
+    f.density = buf.template span<field::Density>().data();
+    f.pressure = buf.template span<field::Pressure>().data();
+    f.phase = buf.template span<field::PhaseTag>().data();
+    f.interface_density = buf.template span<field::InterfaceDensity>().data();
+    f.interface_pressure = buf.template span<field::InterfacePressure>().data();
+    f.rest_density = box.fluid.rho0;
+    f.solids = true;
+    momentum.facing = f;
+    continuity.facing = f;
+    for (int d = 0; d < Dim; ++d) {
+      momentum.mirror_velocity[d] = buf.template span<field::MirrorVelocity>(d).data();
+      momentum.acceleration[d] = buf.template span<field::Acceleration>(d).data();
+      continuity.velocity[d] = buf.template span<field::Velocity>(d).data();
+    }
+    momentum.two_mu = T(2 * box.fluid.dynamic_viscosity);
+    momentum.eps = T(0.01) * box.kernel.h() * box.kernel.h();
+    continuity.mass = f.mass;
+    continuity.density_rate = buf.template span<field::DensityRate>().data();
+  }
+};
+
+/// Runs `eval` on a copy of the box (the scalar gather, or each pair once `Block` at a time)
+/// and returns the density rate, then the acceleration, of every particle.
+template <std::size_t Block, int Dim, class E>
+std::vector<double> run_blocked(const MixedBox<Dim>& box, bool scalar,
+                                E BoxEvaluators<Dim>::*which) {
+  MixedBox<Dim> copy = box;
+  BoxEvaluators<Dim> evals(copy);
+  PositionArrays<double, Dim> x;
+  for (int d = 0; d < Dim; ++d)
+    x[d] = copy.buf.template span<field::Position>(d).data();
+  with_shape(box.kernel, [&](const auto& shaped) {
+    if (scalar) {
+      gather_scalar(copy.cells, x, shaped, evals.*which, all_cells(copy.cells));
+    } else {
+      PairOnceScratch<double> scratch;
+      scratch.min_chunk_particles = 16; // 8 chunks: many groups at a chunk's edge
+      const Blocked<E, Block> eval{evals.*which};
+      each_pair_once<xsimd::default_arch>(copy.cells, x, shaped, eval, scratch, serial_for,
+                                          copy.buf.size());
+    }
+  });
+  return copy.outputs();
+}
+
+template <int Dim, class E>
+void check_blocks(bool periodic, E BoxEvaluators<Dim>::*which, const char* name) {
+  MixedBox<Dim> box(Dim == 2 ? 30 : 11, periodic);
+  // groups that the blocks of 4 leave 0, 1, 2 and 3 particles of, and groups of 4 or more
+  std::array<std::size_t, 4> rest{};
+  std::size_t large = 0;
+  for (std::size_t k = 0; k < box.cells.cell_count(); ++k) {
+    const auto [first, last] = box.cells.cell_particles(k);
+    ++rest[(last - first) % 4];
+    large += last - first >= 4;
+  }
+  for (std::size_t r = 1; r < 4; ++r)
+    REQUIRE(rest[r] > 0);
+  REQUIRE(large > 0);
+  // the pass's own output: the density rate, or the acceleration (which it adds to)
+  const std::size_t n = box.buf.size();
+  const bool rates = std::is_same_v<E, physics::FluidContinuityRate<double, Dim>>;
+  const std::size_t from = rates ? 0 : n, to = rates ? n : (Dim + 1) * n;
+  const auto before = box.outputs();
+  const auto reference = run_blocked<1>(box, true, which);
+  double largest = 0;
+  for (std::size_t i = from; i < to; ++i)
+    largest = std::max(largest, std::abs(reference[i]));
+  const std::array<std::vector<double>, 4> blocked{
+      run_blocked<1>(box, false, which), run_blocked<2>(box, false, which),
+      run_blocked<3>(box, false, which), run_blocked<4>(box, false, which)};
+  for (std::size_t b = 0; b < blocked.size(); ++b) {
+    double worst = 0;
+    std::size_t changed = 0, disturbed = 0;
+    for (std::size_t i = 0; i < reference.size(); ++i) {
+      if (i < from || i >= to) { // the other pass's fields are left alone
+        disturbed += blocked[b][i] != before[i];
+        continue;
+      }
+      worst = std::max(worst, std::abs(blocked[b][i] - reference[i]));
+      changed += blocked[b][i] != before[i];
+    }
+    const std::string scene = std::string(name) + ", " + std::to_string(Dim) + "D " +
+                              (periodic ? "periodic" : "walled") + ", blocks of " +
+                              std::to_string(b + 1);
+    MESSAGE(scene << ": largest difference " << worst / largest << " of the largest value");
+    CHECK(worst <= 1e-14 * largest); // as check_against_gather
+    CHECK(changed > (to - from) / 2);
+    CHECK(disturbed == 0);
+  }
+}
+
+} // namespace
+
+// each_pair_once walks `pair_block` particles a of a group together, each taking the lanes
+// b > a of their shared batches; a lane counted for the wrong a would double or drop a pair.
+TEST_CASE("each pair once: blocks of 1 to 4 particles a give the scalar gather's sums") {
+  check_blocks<2>(true, &BoxEvaluators<2>::momentum, "momentum");
+  check_blocks<2>(false, &BoxEvaluators<2>::continuity, "continuity");
+  check_blocks<3>(true, &BoxEvaluators<3>::momentum, "momentum");
+  check_blocks<3>(false, &BoxEvaluators<3>::continuity, "continuity");
 }

@@ -9,6 +9,13 @@
 // its stencil, and adds b's share to b while it sums a's. The b side is a batch of
 // consecutive particles, so its update is a contiguous load, add and store.
 //
+// The particles of a group (docs/kernels.md, "Groups") share one stencil, so the driver walks
+// them in blocks of up to `pair_block` (an evaluator's hint, 1 to 4, default 2): each batch of
+// b is loaded once for the block, every particle a0 + i of it takes the lanes b > a0 + i, and
+// the block's shares go to b in one load, add and store. The pair work is the same; what the
+// block saves is the loads of b, the stores of its shares and the loop around them
+// (docs/kernels.md: 1.06-1.11 times the momentum pass, 1.06-1.16 times continuity).
+//
 // Threads would write the same b, so the sorted particles are cut into a fixed number of
 // chunks by particle count (it depends on the particle count only, never on the threads), and
 // each chunk sums into arrays of its own: over its own particles, and over its reach, the
@@ -22,7 +29,8 @@
 // (CellList::table_id), not once per pass.
 //
 // An evaluator E provides what a gather evaluator does (load, store, terms, optionally wants,
-// load_own and kernel_terms), a Side with a member m (the weight m_b of the pair term), and
+// load_own and kernel_terms), optionally pair_block, a Side with a member m (the weight m_b of
+// the pair term), and
 //   static constexpr PairSymmetry symmetry;
 //   std::array<V, terms> pair(const Pair<V, Dim>&, const Side& a, const Side& b) const;  g_ab
 // with a gaining m_b g_ab and b gaining m_a g_ab (symmetric) or -m_a g_ab (antisymmetric).
@@ -166,6 +174,19 @@ struct PairOnceRunner {
   std::shared_ptr<PairOnceScratch<T>> scratch = std::make_shared<PairOnceScratch<T>>();
 };
 
+/// How many consecutive particles a of a group walk their stencil together, each batch of b
+/// loaded once and its shares stored once for all of them: an evaluator's `static constexpr
+/// std::size_t pair_block` (at most 4), else 2.
+template <class Eval>
+constexpr std::size_t pair_block_of() {
+  if constexpr (requires { Eval::pair_block; }) {
+    static_assert(Eval::pair_block >= 1 && Eval::pair_block <= 4, "pair_block: 1 to 4");
+    return Eval::pair_block;
+  } else {
+    return 2;
+  }
+}
+
 namespace detail {
 
 /// Whether the batch at k holds a particle that wants a sum (true without wants_any).
@@ -200,55 +221,100 @@ void walk_chunk(const Cells& cells, const std::type_identity_t<PositionArrays<T,
   std::array<T*, terms> sums;
   for (int t = 0; t < terms; ++t)
     sums[t] = ch.term(t, scratch.stride);
+  // Walks the pairs of A consecutive particles a0, a0 + 1, ... of one group with the
+  // neighbours b > a0 of their (shared) stencil: each batch of b is loaded once and its shares
+  // stored once for all A of them; particle a0 + i takes the lanes b > a0 + i.
+  constexpr std::size_t block = pair_block_of<Eval>();
+  auto walk = [&]<std::size_t A>(std::integral_constant<std::size_t, A>, std::size_t a0,
+                                 const auto& ranges) {
+    std::array<bool, A> a_wants;
+    bool any_wants = false;
+    using SideA = decltype(load_own_side(eval, a0, broadcast));
+    std::array<SideA, A> side_a;
+    std::array<B, A> m_a;
+    std::array<std::array<B, terms>, A> acc;
+    for (std::size_t i = 0; i < A; ++i) {
+      a_wants[i] = wants_particle(eval, a0 + i);
+      any_wants = any_wants || a_wants[i];
+      side_a[i] = load_own_side(eval, a0 + i, broadcast);
+      m_a[i] = B(reaction) * side_a[i].m;
+      acc[i].fill(B(T(0)));
+    }
+    for (const NeighbourRange<T, Dim> range : ranges) {
+      const std::size_t end = range.end;
+      if (end <= a0 + 1)
+        continue;
+      std::array<std::array<B, Dim>, A> xa;
+      for (std::size_t i = 0; i < A; ++i)
+        for (int d = 0; d < Dim; ++d)
+          xa[i][d] = B(x[d][a0 + i] - range.shift[d]);
+      std::size_t b = std::max<std::size_t>(range.begin, a0 + 1);
+      auto visit = [&](const auto& ld) {
+        using Loader = std::decay_t<decltype(ld)>;
+        if (!any_wants && !batch_wants_any(eval, b, ld))
+          return; // no side takes a share
+        std::array<Pair<B, Dim>, A> p;
+        for (std::size_t i = 0; i < A; ++i)
+          p[i] = pair_geometry<B, Dim, Loader, T>(xa[i], x, b, ld);
+        if constexpr (skips_empty_batches<Eval>()) {
+          bool none = true;
+          for (std::size_t i = 0; i < A; ++i)
+            none = none && xsimd::none(p[i].r2 < cutoff2);
+          if (none)
+            return; // every lane outside the support: nothing for either side
+        }
+        const auto side_b = eval.load(b, ld);
+        // lanes past the range add nothing (select: they may hold inf or NaN), so the
+        // store may cover them: the padding cleared by prepare()
+        const auto valid = iota < B(T(end - b));
+        std::array<B, terms> share;
+        share.fill(B(T(0)));
+        for (std::size_t i = 0; i < A; ++i) {
+          evaluate_kernel<kernel_terms_of<Eval>()>(p[i], kernel);
+          auto g = eval.pair(p[i], side_a[i], side_b);
+          // a0 + i takes b > a0 + i: only the batch that starts at a0 + 1 holds b <= a0 + i
+          const auto lanes = i == 0 ? valid : valid && (iota > B(T(a0 + i)) - B(T(b)));
+          for (int t = 0; t < terms; ++t) {
+            g[t] = select(lanes, g[t], B(T(0)));
+            acc[i][t] += side_b.m * g[t];
+            share[t] = fma(m_a[i], g[t], share[t]);
+          }
+        }
+        for (int t = 0; t < terms; ++t)
+          (B::load_unaligned(sums[t] + b) + share[t]).store_unaligned(sums[t] + b);
+      };
+      // batches that lie inside the arrays, then (for the last particles) the one that
+      // does not: its loads copy what there is. Keeping that loader out of the loop keeps
+      // the loop's registers its own (with it inside, the pass ran 1.6 times slower).
+      for (; b < end && b + L <= n; b += L)
+        visit(consecutive);
+      if (b < end)
+        visit(ConsecutivePartial<B>{n - b});
+    }
+    for (std::size_t i = 0; i < A; ++i)
+      if (a_wants[i])
+        for (int t = 0; t < terms; ++t)
+          sums[t][a0 + i] += horizontal_sum(acc[i][t]);
+  };
   for (std::size_t k = ch.cell_begin; k < ch.cell_end; ++k) {
     const auto ranges = cells.neighbour_ranges(k);
     const auto [first_a, last_a] = cells.cell_particles(k);
-    for (std::size_t a = first_a; a < last_a; ++a) {
-      const bool a_wants = wants_particle(eval, a);
-      const auto side_a = load_own_side(eval, a, broadcast);
-      const B m_a = B(reaction) * side_a.m;
-      std::array<B, terms> acc;
-      acc.fill(B(T(0)));
-      for (const NeighbourRange<T, Dim> range : ranges) {
-        const std::size_t end = range.end;
-        if (end <= a + 1)
-          continue;
-        std::array<B, Dim> xa;
-        for (int d = 0; d < Dim; ++d)
-          xa[d] = B(x[d][a] - range.shift[d]);
-        std::size_t b = std::max<std::size_t>(range.begin, a + 1);
-        auto visit = [&](const auto& ld) {
-          using Loader = std::decay_t<decltype(ld)>;
-          if (!a_wants && !batch_wants_any(eval, b, ld))
-            return; // neither side takes a share
-          auto p = pair_geometry<B, Dim, Loader, T>(xa, x, b, ld);
-          if constexpr (skips_empty_batches<Eval>())
-            if (xsimd::none(p.r2 < cutoff2))
-              return; // every lane outside the support: nothing for either side
-          evaluate_kernel<kernel_terms_of<Eval>()>(p, kernel);
-          const auto side_b = eval.load(b, ld);
-          auto g = eval.pair(p, side_a, side_b);
-          // lanes past the range add nothing (select: they may hold inf or NaN), so the
-          // store may cover them: the padding cleared by prepare()
-          const auto valid = iota < B(T(end - b));
-          for (int t = 0; t < terms; ++t) {
-            g[t] = select(valid, g[t], B(T(0)));
-            acc[t] += side_b.m * g[t];
-            (B::load_unaligned(sums[t] + b) + m_a * g[t]).store_unaligned(sums[t] + b);
-          }
-        };
-        // batches that lie inside the arrays, then (for the last particles) the one that
-        // does not: its loads copy what there is. Keeping that loader out of the loop keeps
-        // the loop's registers its own (with it inside, the pass ran 1.6 times slower).
-        for (; b < end && b + L <= n; b += L)
-          visit(consecutive);
-        if (b < end)
-          visit(ConsecutivePartial<B>{n - b});
+    std::size_t a = first_a;
+    for (; a + block <= last_a; a += block)
+      walk(std::integral_constant<std::size_t, block>{}, a, ranges);
+    // the rest, fewer than `block`
+    if constexpr (block >= 4)
+      if (last_a - a == 3) {
+        walk(std::integral_constant<std::size_t, 3>{}, a, ranges);
+        continue;
       }
-      if (a_wants)
-        for (int t = 0; t < terms; ++t)
-          sums[t][a] += horizontal_sum(acc[t]);
-    }
+    if constexpr (block >= 3)
+      if (last_a - a == 2) {
+        walk(std::integral_constant<std::size_t, 2>{}, a, ranges);
+        continue;
+      }
+    if (last_a - a == 1)
+      walk(std::integral_constant<std::size_t, 1>{}, a, ranges);
   }
 }
 

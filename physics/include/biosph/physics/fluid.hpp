@@ -236,8 +236,10 @@ struct FluidPairSide {
   std::array<V, Dim> v;
   V p_over_rho2{}, inv_rho{}; ///< p / rho^2 and 1 / rho of a (add_own_terms); unset for b
 };
+// Inlined by force: inside the pair drivers' blocks GCC left it a call, which returned the
+// side through the stack (3.4 % of the momentum pass).
 template <int Dim, class T, class Ld>
-FluidPairSide<typename Ld::value_type, Dim>
+[[gnu::always_inline]] inline FluidPairSide<typename Ld::value_type, Dim>
 load_fluid_pair_side(const FluidFacing<T>& facing, const std::array<const T*, Dim>& velocity,
                      std::size_t k, const Ld& ld) {
   const auto f = facing.load(k, ld);
@@ -392,6 +394,9 @@ struct FluidMomentum {
   // (bench_fluid fluid_momentum_pass; docs/kernels.md, "Tuned on a lattice").
   static constexpr bool skip_empty_batches = Dim == 3;
   static constexpr kernels::PairSymmetry symmetry = kernels::PairSymmetry::antisymmetric;
+  // Four particles a per batch of b (kernels/pair_once.hpp): 1.12-1.16 times the pass on the
+  // jittered box against one a at a time (bench_fluid pair_pass; 2 and 3 gained less).
+  static constexpr std::size_t pair_block = 4;
   FluidFacing<T> facing;
   std::array<const T*, Dim> mirror_velocity;
   std::array<T*, Dim> acceleration;
@@ -555,6 +560,10 @@ struct NewtonianStress {
 /// particles; as neighbours they still count.
 template <kernels::Real T, int Dim>
 struct FluidContinuityRate : kernels::ContinuityRate<T, Dim> {
+  // Three particles a per batch of b: 1.12-1.15 times the pass (bench_fluid pair_pass); its
+  // pair term is light, and with four the masks and registers of the block cost more than the
+  // shared loads save.
+  static constexpr std::size_t pair_block = 3;
   FluidFacing<T> facing; ///< a solid neighbour enters with its fluid-side mass m_w
   bool wants(std::size_t a) const {
     return facing.phase[a] == std::uint8_t(kernels::Phase::fluid) ||
