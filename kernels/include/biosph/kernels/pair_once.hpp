@@ -14,7 +14,8 @@
 // b is loaded once for the block, every particle a0 + i of it takes the lanes b > a0 + i, and
 // the block's shares go to b in one load, add and store. The pair work is the same; what the
 // block saves is the loads of b, the stores of its shares and the loop around them
-// (docs/kernels.md: 1.06-1.11 times the momentum pass, 1.06-1.16 times continuity).
+// (docs/kernels.md, "Blocks of particles a": 1.12-1.17 times the momentum pass, 1.12-1.15
+// times continuity).
 //
 // Threads would write the same b, so the sorted particles are cut into a fixed number of
 // chunks by particle count (it depends on the particle count only, never on the threads), and

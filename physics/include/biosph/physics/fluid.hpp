@@ -394,8 +394,9 @@ struct FluidMomentum {
   // (bench_fluid fluid_momentum_pass; docs/kernels.md, "Tuned on a lattice").
   static constexpr bool skip_empty_batches = Dim == 3;
   static constexpr kernels::PairSymmetry symmetry = kernels::PairSymmetry::antisymmetric;
-  // Four particles a per batch of b (kernels/pair_once.hpp): 1.12-1.16 times the pass on the
-  // jittered box against one a at a time (bench_fluid pair_pass; 2 and 3 gained less).
+  // Four particles a per batch of b (kernels/pair_once.hpp): 1.12-1.17 times the pass on the
+  // jittered box against one a at a time (bench_fluid pair_pass); blocks of 2 gained less
+  // (docs/kernels.md, "Blocks of particles a").
   static constexpr std::size_t pair_block = 4;
   FluidFacing<T> facing;
   std::array<const T*, Dim> mirror_velocity;
@@ -560,9 +561,9 @@ struct NewtonianStress {
 /// particles; as neighbours they still count.
 template <kernels::Real T, int Dim>
 struct FluidContinuityRate : kernels::ContinuityRate<T, Dim> {
-  // Three particles a per batch of b: 1.12-1.15 times the pass (bench_fluid pair_pass); its
-  // pair term is light, and with four the masks and registers of the block cost more than the
-  // shared loads save.
+  // Three particles a per batch of b: 1.12-1.15 times the pass (bench_fluid pair_pass). With
+  // four it was slower than with two, 0.80-0.81 against 0.71-0.73 ms (docs/kernels.md,
+  // "Blocks of particles a").
   static constexpr std::size_t pair_block = 3;
   FluidFacing<T> facing; ///< a solid neighbour enters with its fluid-side mass m_w
   bool wants(std::size_t a) const {
