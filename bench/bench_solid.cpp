@@ -8,9 +8,15 @@
 // Names: solid_step/<precision>/<dim>d/100000/threads:<t>. Counters:
 // particle_steps_per_second and share_<stage>; share_artificial_stress is the per-particle
 // eigen-decomposition (Eigen's closed form) and its rotation back.
+//
+// reference_passes/<scalar|simd>/double/2d/example_3_1_block: the total-Lagrangian solid's three
+// passes (rates, deformation, momentum: physics/total_lagrangian.hpp) once each, on one thread,
+// over a block the size of example 3.1's (17 x 53 particles at 3 um, Wendland C2, h = 1.3 dx),
+// sheared by 10 % and jittered by 0.05 dx. Counter: particles_per_second (of the three).
 
 #include "biosph/graph/solid_model.hpp"
 #include "biosph/physics/geometry.hpp"
+#include "biosph/physics/total_lagrangian.hpp"
 #include "time_steps.hpp"
 
 #include <benchmark/benchmark.h>
@@ -62,6 +68,47 @@ void solid_step(benchmark::State& state, int n, int threads) {
   bench::time_steps(state, vv, m.time_step_rule(1.0), buf.size());
 }
 
+void reference_passes(benchmark::State& state, Backend backend) {
+  const double dx = 3e-6;
+  physics::ParticleSet<double, 2> set;
+  set.add_box({0, -3 * dx}, {17 * dx, 50 * dx}, dx, Phase::biofilm, 1000);
+  ParticleBuffer<double, 2> buf;
+  set.write(buf);
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (std::size_t i = 0; i < buf.size(); ++i) {
+    auto x = buf.span<field::Position>(0), y = buf.span<field::Position>(1);
+    x[i] += 0.1 * y[i] + 0.05 * dx * u(rng);
+    y[i] += 0.05 * dx * u(rng);
+    for (int d = 0; d < 2; ++d)
+      buf.span<field::Velocity>(d)[i] = 1e-4 * u(rng);
+    for (int c = 0; c < 4; ++c)
+      buf.span<field::StressTerm>(c)[i] = 1e-6 * u(rng);
+  }
+  physics::ReferenceSetting<double, 2> setting{
+      SmoothingKernel<double, 2>::from_spacing(dx, default_h_over_dx, KernelShape::wendland_c2),
+      physics::SolidParams::from_shear_modulus(1.0, 0.45, 1000)};
+  setting.backend = backend;
+  GridSpec<double, 2> grid;
+  grid.lower = {-20 * dx, -20 * dx};
+  grid.upper = {40 * dx, 70 * dx};
+  grid.cutoff = setting.kernel.support();
+  CellList<double, 2> cells(grid);
+  cells.rebuild(buf);
+  const physics::CellBlock all{0, cells.cell_count()};
+  const auto rates = physics::make_view<physics::ReferenceRatesView<double, 2>>(buf);
+  const auto deformation = physics::make_view<physics::ReferenceDeformationView<double, 2>>(buf);
+  const auto momentum = physics::make_view<physics::ReferenceMomentumView<double, 2>>(buf);
+  for (auto _ : state) {
+    physics::reference_rates(cells, setting, rates, all);
+    physics::reference_deformation(cells, setting, deformation, all);
+    physics::reference_momentum(cells, setting, momentum, all);
+    benchmark::DoNotOptimize(buf.span<field::Acceleration>(0)[0]);
+  }
+  state.counters["particles_per_second"] = benchmark::Counter(
+      double(buf.size()) * double(state.iterations()), benchmark::Counter::kIsRate);
+}
+
 template <class T>
 void register_all(const char* precision) {
   for (int threads : {1, 2}) {
@@ -86,6 +133,13 @@ void register_all(const char* precision) {
 int main(int argc, char** argv) {
   register_all<double>("double");
   register_all<float>("float");
+  for (Backend b : {Backend::scalar, Backend::simd})
+    benchmark::RegisterBenchmark((std::string("reference_passes/") +
+                                  (b == Backend::simd ? "simd" : "scalar") +
+                                  "/double/2d/example_3_1_block")
+                                     .c_str(),
+                                 [=](benchmark::State& st) { reference_passes(st, b); })
+        ->Unit(benchmark::kMicrosecond);
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv))
     return 1;

@@ -9,7 +9,13 @@
 #include <stdexcept>
 #include <string>
 
+#include <xsimd/xsimd.hpp>
+
 namespace biosph::physics {
+
+namespace {
+using Arch = xsimd::default_arch;
+} // namespace
 
 // --- The reference neighbour list ----------------------------------------------------------------
 
@@ -74,7 +80,7 @@ bool ReferenceNeighbours<T, Dim>::translate(const Particles& p) {
     rows_.push_back({row_index_[r], row_offset_[r], row_offset_[r + 1]});
   std::sort(rows_.begin(), rows_.end(),
             [](const Row& a, const Row& b) { return a.index < b.index; });
-  neighbour_.resize(neighbour_row_.size());
+  neighbour_.assign(neighbour_row_.size() + padding, 0); // padding: particle 0, masked out
   for (std::size_t e = 0; e < neighbour_row_.size(); ++e)
     neighbour_[e] = row_index_[neighbour_row_[e]];
   return true;
@@ -197,6 +203,10 @@ void ReferenceNeighbours<T, Dim>::build(const kernels::SmoothingKernel<T, Dim>& 
       throw std::length_error("ReferenceNeighbours: more pairs than 32-bit offsets hold");
     row_offset_.push_back(std::uint32_t(neighbour_row_.size()));
   }
+  for (auto& x : X_) // a batch over a row's last entries reads (and masks) up to `padding` more
+    x.resize(x.size() + padding, T(0));
+  w0_.resize(w0_.size() + padding, T(0));
+  f0_.resize(f0_.size() + padding, T(0));
   row_index_.assign(row_id_.size(), 0);
   ++builds_;
 }
@@ -244,6 +254,83 @@ void gather_reference(const typename ReferenceNeighbours<T, Dim>::Bound& list,
   }
 }
 
+/// Lane i reads p[entries[i]]: b's values for a batch of the reference list's entries (the
+/// neighbours of one row, which the solid's cell order keeps close in memory). Phase bytes have
+/// no gather instruction and are read lane by lane.
+template <class B>
+struct Indexed {
+  using value_type = B;
+  using T = kernels::scalar_t<B>;
+  const std::uint32_t* entries;
+  template <class U>
+  B operator()(const U* p, std::size_t) const { // the indices are the loader's own
+    if constexpr (std::same_as<U, T>) {
+      return kernels::gather_lanes<B>(p, entries);
+    } else {
+      alignas(64) std::array<T, B::size> lanes;
+      for (std::size_t i = 0; i < B::size; ++i)
+        lanes[i] = T(p[entries[i]]);
+      return B::load_aligned(lanes.data());
+    }
+  }
+};
+
+/// gather_reference with batches of Arch over each row's entries: the entry's X, W0 and F0 are
+/// consecutive, b's fields gathered (Indexed), the lanes past the row's end masked (the list is
+/// padded, so they read valid entries). Each row still sums in one fixed order, so the bits do
+/// not depend on the split either; they differ from the scalar pass's by round-off.
+template <class Arch, kernels::Real T, int Dim, class Eval>
+void gather_reference_simd(const typename ReferenceNeighbours<T, Dim>::Bound& list,
+                           const std::array<const T*, Dim>& x, const std::array<T, Dim>& period,
+                           const Eval& eval, const typename ReferenceNeighbours<T, Dim>::Row* row,
+                           const typename ReferenceNeighbours<T, Dim>::Row* row_end) {
+  using B = xsimd::batch<T, Arch>;
+  constexpr std::size_t L = B::size;
+  static_assert(L <= ReferenceNeighbours<T, Dim>::padding);
+  const B iota = kernels::lane_iota<B>();
+  const kernels::Broadcast<B> broadcast;
+  const kernels::Consecutive<B> consecutive;
+  for (; row != row_end; ++row) {
+    const std::size_t a = row->index;
+    if (!eval.wants(a))
+      continue;
+    const auto side_a = eval.load(a, broadcast);
+    std::array<B, Dim> xa;
+    for (int d = 0; d < Dim; ++d)
+      xa[d] = B(x[d][a]);
+    std::array<B, Eval::terms> acc;
+    acc.fill(B(T(0)));
+    for (std::uint32_t e = row->begin; e < row->end; e += L) {
+      const Indexed<B> at_b{list.neighbour + e};
+      std::array<B, Dim> xb;
+      for (int d = 0; d < Dim; ++d)
+        xb[d] = at_b(x[d], e);
+      ReferencePair<B, Dim> pair;
+      pair.r = tl_detail::reference_separation<B, Dim, T>(xa, xb, period);
+      pair.r2 = pair.r[0] * pair.r[0];
+      for (int d = 1; d < Dim; ++d)
+        pair.r2 = pair.r2 + pair.r[d] * pair.r[d];
+      for (int d = 0; d < Dim; ++d)
+        pair.X[d] = consecutive(list.X[d], e);
+      pair.w0 = consecutive(list.w0, e);
+      pair.f0 = consecutive(list.f0, e);
+      const auto c = eval(pair, side_a, eval.load(e, at_b));
+      if (e + L <= row->end) {
+        for (int t = 0; t < Eval::terms; ++t)
+          acc[t] += c[t];
+      } else {
+        const auto valid = iota < B(T(row->end - e));
+        for (int t = 0; t < Eval::terms; ++t)
+          acc[t] += kernels::select(valid, c[t], B(T(0)));
+      }
+    }
+    std::array<T, Eval::terms> sum;
+    for (int t = 0; t < Eval::terms; ++t)
+      sum[t] = kernels::horizontal_sum(acc[t]);
+    eval.store(a, sum);
+  }
+}
+
 /// Binds the setting's list to the view and runs eval over the solid particles of `block`, their
 /// rows split into chunks by `parallel` (a block of every cell holds every solid row: the split
 /// then balances threads however the solid lies in the cells).
@@ -273,7 +360,10 @@ void run_reference_pass(const kernels::CellList<T, Dim>& cells, const ReferenceS
   const Row* end = std::lower_bound(begin, list.rows_end, last, by_index);
   const auto x = view.template get_all<fld::Position>();
   parallel(std::size_t(end - begin), [&](std::size_t r0, std::size_t r1) {
-    gather_reference<T, Dim>(list, x, s.period, eval, begin + r0, begin + r1);
+    if (s.backend == kernels::Backend::scalar)
+      gather_reference<T, Dim>(list, x, s.period, eval, begin + r0, begin + r1);
+    else
+      gather_reference_simd<Arch, T, Dim>(list, x, s.period, eval, begin + r0, begin + r1);
   });
 }
 

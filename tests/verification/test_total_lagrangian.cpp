@@ -353,44 +353,50 @@ TEST_CASE("total-Lagrangian neighbours: a pair stretched past the cutoff keeps a
   CHECK(worst_f < 1e-12);
 }
 
+namespace {
+// Every output of the three passes (L, F, C0, drho/dt, a per particle) after running them with
+// `parallel`, on a stress term that varies over the block.
+std::vector<double> pass_outputs(AffineBlock& b, const CellList<double, 2>& cells,
+                                 const kernels::ParallelFor& parallel) {
+  for (std::size_t i = 0; i < b.buf.size(); ++i)
+    for (int c = 0; c < 4; ++c)
+      b.buf.span<field::StressTerm>(c)[i] = 1e3 * (c + 1) * b.buf.span<field::Position>(c % 2)[i];
+  const physics::CellBlock all{0, cells.cell_count()};
+  for (std::size_t i = 0; i < b.buf.size(); ++i)
+    for (int d = 0; d < 2; ++d)
+      b.buf.span<field::Acceleration>(d)[i] = 0;
+  physics::reference_rates(cells, b.setting,
+                           physics::make_view<physics::ReferenceRatesView<double, 2>>(b.buf), all,
+                           parallel);
+  physics::reference_deformation(
+      cells, b.setting, physics::make_view<physics::ReferenceDeformationView<double, 2>>(b.buf),
+      all, parallel);
+  physics::reference_momentum(cells, b.setting,
+                              physics::make_view<physics::ReferenceMomentumView<double, 2>>(b.buf),
+                              all, parallel);
+  std::vector<double> out;
+  for (std::size_t i = 0; i < b.buf.size(); ++i) {
+    for (int c = 0; c < 4; ++c) {
+      out.push_back(b.buf.span<field::VelocityGradient>(c)[i]);
+      out.push_back(b.buf.span<field::DeformationGradient>(c)[i]);
+      out.push_back(b.buf.span<field::GradientCorrection>(c)[i]);
+    }
+    out.push_back(b.buf.span<field::DensityRate>()[i]);
+    for (int d = 0; d < 2; ++d)
+      out.push_back(b.buf.span<field::Acceleration>(d)[i]);
+  }
+  return out;
+}
+constexpr std::size_t outputs_per_particle = 15;
+} // namespace
+
 // The stages run once over every cell and split the rows through their ParallelFor: any split
 // and any thread count give the serial pass's bits, since each row sums in its list's order.
 TEST_CASE("total-Lagrangian passes: rows split in chunks on threads give the serial bits") {
   AffineBlock b;
   CellList<double, 2> cells(b.grid);
   cells.rebuild(b.buf);
-  for (std::size_t i = 0; i < b.buf.size(); ++i)
-    for (int c = 0; c < 4; ++c)
-      b.buf.span<field::StressTerm>(c)[i] = 1e3 * (c + 1) * b.buf.span<field::Position>(c % 2)[i];
-  // every output of the three passes, after running them with `parallel`
-  auto outputs = [&](const kernels::ParallelFor& parallel) {
-    const physics::CellBlock all{0, cells.cell_count()};
-    for (std::size_t i = 0; i < b.buf.size(); ++i)
-      for (int d = 0; d < 2; ++d)
-        b.buf.span<field::Acceleration>(d)[i] = 0;
-    physics::reference_rates(cells, b.setting,
-                             physics::make_view<physics::ReferenceRatesView<double, 2>>(b.buf), all,
-                             parallel);
-    physics::reference_deformation(
-        cells, b.setting, physics::make_view<physics::ReferenceDeformationView<double, 2>>(b.buf),
-        all, parallel);
-    physics::reference_momentum(
-        cells, b.setting, physics::make_view<physics::ReferenceMomentumView<double, 2>>(b.buf), all,
-        parallel);
-    std::vector<double> out;
-    for (std::size_t i = 0; i < b.buf.size(); ++i) {
-      for (int c = 0; c < 4; ++c) {
-        out.push_back(b.buf.span<field::VelocityGradient>(c)[i]);
-        out.push_back(b.buf.span<field::DeformationGradient>(c)[i]);
-        out.push_back(b.buf.span<field::GradientCorrection>(c)[i]);
-      }
-      out.push_back(b.buf.span<field::DensityRate>()[i]);
-      for (int d = 0; d < 2; ++d)
-        out.push_back(b.buf.span<field::Acceleration>(d)[i]);
-    }
-    return out;
-  };
-  const auto serial = outputs(kernels::serial_for);
+  const auto serial = pass_outputs(b, cells, kernels::serial_for);
   std::size_t nonzero = 0;
   for (const double v : serial)
     nonzero += v != 0;
@@ -398,10 +404,61 @@ TEST_CASE("total-Lagrangian passes: rows split in chunks on threads give the ser
   for (const std::size_t threads : {std::size_t(1), std::size_t(2)}) {
     graph::ThreadLimit limit{threads};
     for (const std::size_t grain : {std::size_t(1), std::size_t(7), std::size_t(64)}) {
-      const auto split = outputs(graph::parallel_chunks(grain));
+      const auto split = pass_outputs(b, cells, graph::parallel_chunks(grain));
       CAPTURE(threads);
       CAPTURE(grain);
       CHECK(split == serial);
     }
   }
+}
+
+// The SIMD rows (batches over a row's entries, b's fields gathered, the lanes past the row's
+// end masked) against the scalar loop, on a jittered block with some particles detached (their
+// pairs weighed out through the gathered phase bytes) and rows of every length modulo a batch.
+// The two add the same terms in another order: the sums differ by a few ulp of the largest
+// term (~20 terms of similar size), and the 2 x 2 inversions of F and M0 (condition number
+// below 10 here) scale that; 1e-13 of each output's largest value bounds both.
+TEST_CASE("total-Lagrangian passes: the SIMD rows give the scalar loop's sums") {
+  AffineBlock b;
+  std::uint64_t state = 12345; // a fixed LCG: the jitter is the same on every run
+  auto jitter = [&] {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return double(state >> 11) / double(1ULL << 53) - 0.5;
+  };
+  for (std::size_t i = 0; i < b.buf.size(); ++i) {
+    for (int d = 0; d < 2; ++d) {
+      b.buf.span<field::Position>(d)[i] += 0.1 * AffineBlock::dx * jitter();
+      b.buf.span<field::Velocity>(d)[i] += 0.2 * jitter();
+    }
+    if (i % 11 == 3)
+      b.buf.span<field::PhaseTag>()[i] = std::uint8_t(Phase::detached);
+  }
+  CellList<double, 2> cells(b.grid);
+  cells.rebuild(b.buf);
+  b.setting.backend = kernels::Backend::scalar;
+  const auto scalar = pass_outputs(b, cells, kernels::serial_for);
+  b.setting.backend = kernels::Backend::simd;
+  const auto simd = pass_outputs(b, cells, kernels::serial_for);
+  // rows of every length modulo the widest batch, and some detached neighbours, or the test
+  // would not reach the masked lanes and the gathered phases
+  const auto pairs = listed_pairs(b, cells);
+  std::set<std::size_t> remainders;
+  for (const auto& [id, row] : pairs)
+    remainders.insert(row.size() % 8);
+  CAPTURE(remainders.size());
+  REQUIRE(remainders.size() >= 6);
+  REQUIRE(scalar.size() == simd.size());
+  double worst = 0;
+  for (std::size_t k = 0; k < outputs_per_particle; ++k) {
+    double largest = 0, diff = 0;
+    for (std::size_t i = k; i < scalar.size(); i += outputs_per_particle) {
+      largest = std::max(largest, std::abs(scalar[i]));
+      diff = std::max(diff, std::abs(simd[i] - scalar[i]));
+    }
+    CAPTURE(k);
+    CHECK(largest > 0);
+    CHECK(diff <= 1e-13 * largest);
+    worst = std::max(worst, diff / largest);
+  }
+  MESSAGE("SIMD against scalar: worst difference " << worst << " of an output's largest value");
 }

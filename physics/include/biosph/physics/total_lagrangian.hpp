@@ -83,6 +83,8 @@ class ReferenceNeighbours {
   struct Row {
     std::uint32_t index, begin, end;
   };
+  /// Entries past the last one that a pass's batch may read (and masks): up to 16 lanes.
+  static constexpr std::size_t padding = 16;
   struct Bound {
     const Row* rows_begin = nullptr;
     const Row* rows_end = nullptr;
@@ -371,7 +373,8 @@ template <kernels::Real T, int Dim>
 struct ReferenceSetting {
   kernels::SmoothingKernel<T, Dim> kernel;
   SolidParams solid;
-  std::array<T, Dim> period{}; ///< domain length along periodic axes, else 0
+  std::array<T, Dim> period{};                       ///< domain length along periodic axes, else 0
+  kernels::Backend backend = kernels::Backend::simd; ///< scalar: the reference loop
   std::shared_ptr<ReferenceNeighbours<T, Dim>> neighbours =
       std::make_shared<ReferenceNeighbours<T, Dim>>();
 };
