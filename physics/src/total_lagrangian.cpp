@@ -255,8 +255,10 @@ void gather_reference(const typename ReferenceNeighbours<T, Dim>::Bound& list,
 }
 
 /// Lane i reads p[entries[i]]: b's values for a batch of the reference list's entries (the
-/// neighbours of one row, which the solid's cell order keeps close in memory). Phase bytes have
-/// no gather instruction and are read lane by lane.
+/// neighbours of one row, which the solid's cell order keeps close in memory). The lanes are
+/// read one by one into a buffer: on this CPU (AMD Zen 5) that is 1.29 times as fast over the
+/// three passes as the AVX-512 gather instruction (bench_solid reference_passes, 175 against
+/// 225 us), which xsimd 8.1's batch::gather does not reach for float and double anyway.
 template <class B>
 struct Indexed {
   using value_type = B;
@@ -264,14 +266,10 @@ struct Indexed {
   const std::uint32_t* entries;
   template <class U>
   B operator()(const U* p, std::size_t) const { // the indices are the loader's own
-    if constexpr (std::same_as<U, T>) {
-      return kernels::gather_lanes<B>(p, entries);
-    } else {
-      alignas(64) std::array<T, B::size> lanes;
-      for (std::size_t i = 0; i < B::size; ++i)
-        lanes[i] = T(p[entries[i]]);
-      return B::load_aligned(lanes.data());
-    }
+    alignas(64) std::array<T, B::size> lanes;
+    for (std::size_t i = 0; i < B::size; ++i)
+      lanes[i] = T(p[entries[i]]);
+    return B::load_aligned(lanes.data());
   }
 };
 

@@ -180,38 +180,6 @@ inline B widen_bytes(const std::uint8_t* p) {
   return B::load_unaligned(p);
 }
 
-/// Lanes hold p[index[0]], ..., p[index[size - 1]] (indices below 2^31). xsimd 8.1's
-/// batch::gather never reaches its own AVX-512 and AVX2 gathers for float and double (it calls
-/// them with a template argument they do not take) and falls back to inserting lane by lane;
-/// on those instruction sets the gather instruction is called here, with 32-bit indices.
-template <class B>
-inline B gather_lanes(const typename B::value_type* p, const std::uint32_t* index) {
-  using T = typename B::value_type;
-#if defined(__AVX512F__)
-  if constexpr (std::is_base_of_v<xsimd::avx512f, typename B::arch_type>) {
-    if constexpr (std::is_same_v<T, double>)
-      return B(_mm512_i32gather_pd(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(index)), p,
-                                   sizeof(T)));
-    else
-      return B(_mm512_i32gather_ps(_mm512_loadu_si512(index), p, sizeof(T)));
-  }
-#endif
-#if defined(__AVX2__)
-  if constexpr (std::is_base_of_v<xsimd::avx2, typename B::arch_type>) {
-    if constexpr (std::is_same_v<T, double>)
-      return B(_mm256_i32gather_pd(p, _mm_loadu_si128(reinterpret_cast<const __m128i*>(index)),
-                                   sizeof(T)));
-    else
-      return B(_mm256_i32gather_ps(p, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(index)),
-                                   sizeof(T)));
-  }
-#endif
-  alignas(64) std::array<T, B::size> lanes;
-  for (std::size_t i = 0; i < B::size; ++i)
-    lanes[i] = p[index[i]];
-  return B::load_aligned(lanes.data());
-}
-
 /// Name of the instruction set that batch type A targets (for benchmark labels and `info`).
 template <class A>
 inline const char* arch_name() {
