@@ -11,7 +11,7 @@
 //
 // reference_passes/<scalar|simd>/double/2d/example_3_1_block: the total-Lagrangian solid's three
 // passes (rates, deformation, momentum: physics/total_lagrangian.hpp) once each, on one thread,
-// over a block the size of example 3.1's (17 x 53 particles at 3 um, Wendland C2, h = 1.3 dx),
+// over a block the size of example 3.1's (17 x 53 particles at 3 um, Wendland C2, h = 1.5 dx),
 // sheared by 10 % and jittered by 0.05 dx. Counter: particles_per_second (of the three).
 
 #include "biosph/graph/solid_model.hpp"

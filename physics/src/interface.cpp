@@ -25,6 +25,7 @@ void interface_force(const kernels::CellList<T, Dim>& cells,
   eval.facing.solids = true;
   eval.mirror_velocity = view.template get_all<fld::MirrorVelocity>();
   eval.acceleration = view.template get_all<Target>();
+  eval.flags = view.template get<fld::Flags>();
   eval.replace = std::is_same_v<Target, fld::InterfaceAcceleration>;
   eval.two_mu = viscous ? T(2 * fluid.dynamic_viscosity) : T(0);
   eval.eps = T(0.01) * kernel.h() * kernel.h();

@@ -256,8 +256,8 @@ void gather_reference(const typename ReferenceNeighbours<T, Dim>::Bound& list,
 
 /// Lane i reads p[entries[i]]: b's values for a batch of the reference list's entries (the
 /// neighbours of one row, which the solid's cell order keeps close in memory). The lanes are
-/// read one by one into a buffer: on this CPU (AMD Zen 5) that is 1.29 times as fast over the
-/// three passes as the AVX-512 gather instruction (bench_solid reference_passes, 175 against
+/// read one by one into a buffer: on this CPU (AMD Zen 5) that is 1.28 times as fast over the
+/// three passes as the AVX-512 gather instruction (bench_solid reference_passes, 176 against
 /// 225 us), which xsimd 8.1's batch::gather does not reach for float and double anyway.
 template <class B>
 struct Indexed {
@@ -273,10 +273,11 @@ struct Indexed {
   }
 };
 
-/// gather_reference with batches of Arch over each row's entries: the entry's X, W0 and F0 are
-/// consecutive, b's fields gathered (Indexed), the lanes past the row's end masked (the list is
-/// padded, so they read valid entries). Each row still sums in one fixed order, so the bits do
-/// not depend on the split either; they differ from the scalar pass's by round-off.
+/// gather_reference with batches of Arch over each row's entries: the entries' X, W0 and F0 are
+/// consecutive, b's fields read lane by lane (Indexed), the lanes past the row's end masked
+/// (the list is padded, so they read valid entries). Each row still sums in one fixed order,
+/// so the bits do not depend on the split either; they differ from the scalar loop's by
+/// round-off.
 template <class Arch, kernels::Real T, int Dim, class Eval>
 void gather_reference_simd(const typename ReferenceNeighbours<T, Dim>::Bound& list,
                            const std::array<const T*, Dim>& x, const std::array<T, Dim>& period,

@@ -300,6 +300,53 @@ TEST_CASE("wall extrapolation and interface force: the SIMD gathers that skip ba
   }
 }
 
+// The interface force walks only the solid particles that the wall extrapolation flagged as
+// having a fluid neighbour (flag::fluid_interface): the others would add zeros. A square of
+// solid 12 particles wide in the mixed box has an inside with no fluid in reach; visiting
+// every solid (all flagged) must give the same bits, on both backends.
+TEST_CASE("interface force: solids without a fluid neighbour are skipped, with the bits of "
+          "visiting every solid") {
+  MixedBox<2> box(30, false);
+  const auto x = box.buf.span<field::Position>(0), y = box.buf.span<field::Position>(1);
+  const double centre = 15.0;
+  for (std::size_t k = 0; k < box.buf.size(); ++k)
+    if (std::abs(x[k] - centre) < 6 && std::abs(y[k] - centre) < 6)
+      box.buf.span<field::PhaseTag>()[k] = std::uint8_t(Phase::biofilm);
+  for (const Backend backend : {Backend::scalar, Backend::simd}) {
+    MixedBox<2> copy = box;
+    const auto wall = physics::make_view<physics::WallView<double, 2>>(copy.buf);
+    physics::wall_extrapolation(copy.cells, box.kernel, wall, box.fluid, {0.0, -9.81}, {}, backend,
+                                all_cells(copy.cells));
+    std::size_t inside = 0, interface = 0;
+    for (std::size_t k = 0; k < copy.buf.size(); ++k)
+      if (copy.buf.span<field::PhaseTag>()[k] == std::uint8_t(Phase::biofilm))
+        ++(copy.buf.span<field::Flags>()[k] & flag::fluid_interface ? interface : inside);
+    CAPTURE(inside);
+    CAPTURE(interface);
+    REQUIRE(inside > 20); // the skip has particles to skip, and the force some to act on
+    REQUIRE(interface > 20);
+    MixedBox<2> every = copy;
+    for (std::size_t k = 0; k < every.buf.size(); ++k)
+      if (every.buf.span<field::PhaseTag>()[k] == std::uint8_t(Phase::biofilm))
+        every.buf.span<field::Flags>()[k] |= flag::fluid_interface;
+    for (MixedBox<2>* b : {&copy, &every}) {
+      const auto force = physics::make_view<physics::InterfaceView<double, 2>>(b->buf);
+      physics::interface_force(b->cells, box.kernel, force, box.fluid, true, backend,
+                               all_cells(b->cells));
+    }
+    std::size_t differ = 0, moved = 0;
+    for (int d = 0; d < 2; ++d)
+      for (std::size_t k = 0; k < copy.buf.size(); ++k) {
+        const double a = copy.buf.span<field::Acceleration>(d)[k];
+        differ += a != every.buf.span<field::Acceleration>(d)[k];
+        moved += a != box.buf.span<field::Acceleration>(d)[k];
+      }
+    CAPTURE(backend == Backend::simd);
+    CHECK(differ == 0);
+    CHECK(moved > 20); // the force acted
+  }
+}
+
 namespace {
 
 /// An evaluator E walked `Block` particles a at a time (kernels::pair_block_of).

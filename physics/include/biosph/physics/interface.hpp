@@ -24,8 +24,17 @@ struct InterfaceForce {
   T two_mu; ///< 2 mu_f, or 0 with the viscous coupling switched off [Pa s]
   T eps;    ///< 0.01 h^2 [m^2]
 
+  /// The wall extrapolation's flag::fluid_interface, set this step on the solid particles with
+  /// a fluid particle inside their support (the same phase test and support as here).
+  const std::uint8_t* flags = nullptr;
+  bool replace = false; ///< a = the force (its own field) rather than a += the force
+
+  /// Solid particles of the interface: a solid without a fluid neighbour takes no force, so its
+  /// stencil is not walked (the inside of a block). Where the force replaces the target field,
+  /// every solid particle is visited, so that each gets its zero.
   bool wants(std::size_t a) const {
-    return facing.phase[a] == std::uint8_t(kernels::Phase::biofilm);
+    return facing.phase[a] == std::uint8_t(kernels::Phase::biofilm) &&
+           (replace || (flags[a] & kernels::flag::fluid_interface));
   }
   /// Only fluid neighbours push: a batch without one is skipped (the inside of the block).
   template <class Ld>
@@ -59,7 +68,6 @@ struct InterfaceForce {
       x = b.fluid * x;
     return c;
   }
-  bool replace = false; ///< a = the force (its own field) rather than a += the force
   void store(std::size_t a, const std::array<T, terms>& s) const {
     const T scale = T(facing.rest_density) / facing.density[a]; // m_w / m_s
     for (int d = 0; d < Dim; ++d)
@@ -73,7 +81,7 @@ template <kernels::Real T, int Dim, class Target = fld::Acceleration>
 using InterfaceView =
     kernels::View<T, Dim, In<fld::Position>, In<fld::Mass>, In<fld::Density>, In<fld::Pressure>,
                   In<fld::InterfaceDensity>, In<fld::InterfacePressure>, In<fld::MirrorVelocity>,
-                  In<fld::PhaseTag>, Out<Target>>;
+                  In<fld::PhaseTag>, In<fld::Flags>, Out<Target>>;
 
 /// Adds the fluid's pressure (and, with `viscous`, viscous) force to the solids of `block`, or
 /// with Target = InterfaceAcceleration sets that field to it.
