@@ -412,9 +412,10 @@ TEST_CASE("total-Lagrangian passes: rows split in chunks on threads give the ser
   }
 }
 
-// The SIMD rows (batches over a row's entries, b's fields gathered, the lanes past the row's
-// end masked) against the scalar loop, on a jittered block with some particles detached (their
-// pairs weighed out through the gathered phase bytes) and rows of every length modulo a batch.
+// The SIMD rows (batches over a row's entries, b's fields read lane by lane, the lanes past the
+// row's end masked) against the scalar loop, on a jittered block with some particles detached
+// (their pairs weighed out through the phase bytes read for b) and rows of every length modulo
+// a batch.
 // The two add the same terms in another order: the sums differ by a few ulp of the largest
 // term (~20 terms of similar size), and the 2 x 2 inversions of F and M0 (condition number
 // below 10 here) scale that; 1e-13 of each output's largest value bounds both.
@@ -439,14 +440,14 @@ TEST_CASE("total-Lagrangian passes: the SIMD rows give the scalar loop's sums") 
   const auto scalar = pass_outputs(b, cells, kernels::serial_for);
   b.setting.backend = kernels::Backend::simd;
   const auto simd = pass_outputs(b, cells, kernels::serial_for);
-  // rows of every length modulo the widest batch, and some detached neighbours, or the test
-  // would not reach the masked lanes and the gathered phases
+  // rows of every length modulo the widest batch (8 doubles), or the test would not reach
+  // every count of masked lanes
   const auto pairs = listed_pairs(b, cells);
   std::set<std::size_t> remainders;
   for (const auto& [id, row] : pairs)
     remainders.insert(row.size() % 8);
   CAPTURE(remainders.size());
-  REQUIRE(remainders.size() >= 6);
+  REQUIRE(remainders.size() == 8);
   REQUIRE(scalar.size() == simd.size());
   double worst = 0;
   for (std::size_t k = 0; k < outputs_per_particle; ++k) {
