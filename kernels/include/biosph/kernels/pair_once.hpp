@@ -273,8 +273,10 @@ void walk_chunk(const Cells& cells, const std::type_identity_t<PositionArrays<T,
         for (std::size_t i = 0; i < A; ++i) {
           evaluate_kernel<kernel_terms_of<Eval>()>(p[i], kernel);
           auto g = eval.pair(p[i], side_a[i], side_b);
-          // a0 + i takes b > a0 + i: only the batch that starts at a0 + 1 holds b <= a0 + i
-          const auto lanes = i == 0 ? valid : valid && (iota > B(T(a0 + i)) - B(T(b)));
+          // a0 + i takes b > a0 + i: only the batch that starts at a0 + 1 holds b <= a0 + i.
+          // The offset is taken in integers: in float, indices past 2^24 would round.
+          const auto offset = std::ptrdiff_t(a0 + i) - std::ptrdiff_t(b);
+          const auto lanes = i == 0 ? valid : valid && (iota > B(T(offset)));
           for (int t = 0; t < terms; ++t) {
             g[t] = select(lanes, g[t], B(T(0)));
             acc[i][t] += side_b.m * g[t];
