@@ -34,7 +34,7 @@ if(BIOSPH_WERROR)
   add_compile_options(-Werror)
 endif()
 
-# --- Dependencies (Debian 12 packages; see docs/TOOLCHAIN notes in README) --------------------
+# --- Dependencies (Debian 12 packages, installed by tools/quickstart.sh) -------------------------
 find_package(xsimd 8 REQUIRED)
 if(NOT TARGET xtl)
   # Debian's xsimd config links a bare "xtl"; an empty stand-in keeps ld from failing.

@@ -22,7 +22,7 @@
 // checked against the gather first (counter difference_to_gather: the largest difference over
 // the largest value).
 
-#include "biosph/graph/fluid_model.hpp"
+#include "biosph/graph/model.hpp"
 #include "biosph/kernels/operators.hpp"
 #include "biosph/physics/geometry.hpp"
 #include "time_steps.hpp"
@@ -42,14 +42,23 @@ template <class T, int Dim>
 void fluid_step(benchmark::State& state, int n, int threads,
                 KernelShape shape = KernelShape::cubic_spline) {
   const T dx = T(0.01), H = T(n) * dx;
-  graph::FluidModel<T, Dim> m;
-  m.fluid.rho0 = 1000;
-  m.fluid.sound_speed = physics::sound_speed_for(0, 9.81, double(H));
-  m.fluid.dynamic_viscosity = 1e-3;
-  m.dx = dx;
-  m.kernel_shape = shape;
-  m.g[Dim - 1] = T(-9.81);
-  m.skin = T(0.05) * dx;
+  physics::Modules modules;
+  modules.set_enabled<physics::FluidModule>(true);
+  auto& fluid = modules.get<physics::FluidModule>().params;
+  fluid.rho0 = 1000;
+  fluid.sound_speed = physics::sound_speed_for(0, 9.81, double(H));
+  fluid.dynamic_viscosity = 1e-3;
+  graph::ModelSetup setup;
+  setup.resolution.dx = double(dx);
+  setup.resolution.kernel = shape;
+  setup.forces.gravity[Dim - 1] = -9.81;
+  setup.skin = 0.05;
+  for (int a = 0; a < Dim; ++a) {
+    setup.domain.lower[a] = -4 * double(dx);
+    setup.domain.upper[a] = double(H + 4 * dx);
+  }
+  setup.domain.upper[Dim - 1] = 1.5 * double(H);
+  graph::Model<T, Dim> m(setup, modules);
   using Vec = std::array<T, Dim>;
   Vec lo{}, hi{};
   hi.fill(H);
@@ -60,21 +69,14 @@ void fluid_step(benchmark::State& state, int n, int threads,
   physics::ParticleSet<T, Dim> set;
   set.add_box(lo, hi, dx, Phase::fluid, T(1000));
   set.add_walls(lo, hi, dx, 3, walls, T(1000));
-  GridSpec<T, Dim> grid;
-  for (int a = 0; a < Dim; ++a) {
-    grid.lower[a] = -4 * dx;
-    grid.upper[a] = H + 4 * dx;
-  }
-  grid.upper[Dim - 1] = T(1.5) * H;
-  grid.cutoff = m.cutoff();
   ParticleBuffer<T, Dim> buf;
   set.write(buf);
-  CellList<T, Dim> cells(grid);
+  CellList<T, Dim> cells(m.ctx().grid);
   graph::ThreadLimit limit(threads);
   auto settings = m.integrator_settings();
   settings.rebuild_every = 10;
   graph::VelocityVerlet<T, Dim> vv(buf, cells, settings);
-  m.install(vv, grid);
+  m.install(vv);
   vv.initialise();
   bench::time_steps(state, vv, m.time_step_rule(1.0), buf.size());
   state.counters["fluid_particle_steps_per_second"] = benchmark::Counter(
@@ -109,8 +111,9 @@ struct FluidBox {
       for (int a = 0; a < Dim; ++a, rest /= std::size_t(n)) {
         const T jitter = jittered ? T(0.3) * u(rng) : T(0);
         buf.template span<field::Position>(a)[k] = T(rest % std::size_t(n)) + T(0.5) + jitter;
-        buf.template span<field::MirrorVelocity>(a)[k] = T(1e-3) * u(rng);
-        buf.template span<field::Velocity>(a)[k] = buf.template span<field::MirrorVelocity>(a)[k];
+        buf.template span<physics::field::MirrorVelocity>(a)[k] = T(1e-3) * u(rng);
+        buf.template span<field::Velocity>(a)[k] =
+            buf.template span<physics::field::MirrorVelocity>(a)[k];
       }
       buf.template span<field::Mass>()[k] = T(1000) * (1 + T(0.1) * u(rng));
       buf.template span<field::Density>()[k] = T(1000) * (1 + T(1e-3) * u(rng));
@@ -126,10 +129,10 @@ struct FluidBox {
     return g;
   }
   auto view() {
-    return buf.template view<In<field::Position>, In<field::Mass>, In<field::Density>,
-                             In<field::Pressure>, In<field::InterfaceDensity>,
-                             In<field::InterfacePressure>, In<field::MirrorVelocity>,
-                             In<field::PhaseTag>, Out<field::Acceleration>>();
+    return buf.template view<
+        In<field::Position>, In<field::Mass>, In<field::Density>, In<field::Pressure>,
+        In<physics::field::InterfaceDensity>, In<physics::field::InterfacePressure>,
+        In<physics::field::MirrorVelocity>, In<field::PhaseTag>, Out<field::Acceleration>>();
   }
   template <class Eval>
   Eval evaluator() {
@@ -140,7 +143,7 @@ struct FluidBox {
     eval.facing.pressure = v.template get<field::Pressure>();
     eval.facing.phase = v.template get<field::PhaseTag>();
     eval.facing.rest_density = 1000;
-    eval.mirror_velocity = v.template get_all<field::MirrorVelocity>();
+    eval.mirror_velocity = v.template get_all<physics::field::MirrorVelocity>();
     eval.acceleration = v.template get_all<field::Acceleration>();
     eval.two_mu = T(2e-3);
     eval.eps = T(0.01) * kernel.h() * kernel.h();

@@ -17,7 +17,7 @@
 // group; a fluid that has flowed runs its pair passes slower (docs/kernels.md, "Tuned on a
 // lattice"). Time a flowed state with a run resumed from a checkpoint of the shear phase.
 
-#include "biosph/graph/coupled_model.hpp"
+#include "biosph/graph/model.hpp"
 #include "biosph/physics/geometry.hpp"
 #include "biosph/physics/hydrostatic.hpp"
 #include "time_steps.hpp"
@@ -34,17 +34,25 @@ namespace {
 
 void fsi_step(benchmark::State& state, int threads, physics::SolidFormulation formulation) {
   const double dx = 3e-6, L = 6e-4, H = 3e-4, lo = 2.76e-4, hi = 3.27e-4, top = 1.5e-4;
-  graph::CoupledModel<double, 2> m;
-  m.fluid.rho0 = 1000;
-  m.fluid.dynamic_viscosity = 1.002e-3;
-  m.fluid.sound_speed = physics::sound_speed_for(1e-3, 9.81, H);
-  m.solid = physics::SolidParams::from_shear_modulus(1.0, 0.5, 1000);
-  m.solid.stress_epsilon = 0.6; // the updated-Lagrangian variant, as the case had it before
-  m.solid.formulation = formulation;
-  m.dx = dx;
-  m.skin = 0.1 * dx;
-  m.kernel_shape = KernelShape::wendland_c2;
-  m.g = {0, -9.81};
+  physics::FluidParams fluid;
+  fluid.rho0 = 1000;
+  fluid.dynamic_viscosity = 1.002e-3;
+  fluid.sound_speed = physics::sound_speed_for(1e-3, 9.81, H);
+  fluid.initial_pressure = physics::InitialPressure::hydrostatic;
+  auto solid = physics::SolidParams::from_shear_modulus(1.0, 0.5, 1000);
+  solid.stress_epsilon = 0.6; // the updated-Lagrangian variant, as the case had it before
+  solid.formulation = formulation;
+  graph::ModelSetup setup;
+  setup.resolution.dx = dx;
+  setup.resolution.kernel = KernelShape::wendland_c2;
+  setup.forces.gravity = {0, -9.81, 0};
+  setup.forces.hydrostatic_split = true; // as the case
+  setup.domain.lower = {0, -5 * dx, 0};
+  setup.domain.upper = {L, H + 5 * dx, 0};
+  setup.domain.periodic = {true, false, false};
+  graph::Model<double, 2> m(setup, physics::Modules::of(physics::FluidModule{fluid},
+                                                        physics::InterfaceModule{},
+                                                        physics::SolidModule{solid}));
   physics::ParticleSet<double, 2> set;
   set.add_box({lo, 0}, {hi, top}, dx, Phase::biofilm, 1000);
   set.add_box({lo, -3 * dx}, {hi, 0}, dx, Phase::biofilm, 1000, {}, flag::prescribed);
@@ -55,18 +63,11 @@ void fsi_step(benchmark::State& state, int threads, physics::SolidFormulation fo
   set.remove_if([&](const auto& x) { return x[0] > lo && x[0] < hi && x[1] < top; }, solids);
   ParticleBuffer<double, 2> buf;
   set.write(buf);
-  m.ambient_pressure = physics::hydrostatic_start(
-      buf, m.fluid, physics::HydrostaticStart<2>{{0, -9.81}, dx, true, true});
-  m.hydrostatic_split = m.ambient_pressure; // as the case (forces.hydrostatic_split)
-  GridSpec<double, 2> grid;
-  grid.lower = {0, -5 * dx};
-  grid.upper = {L, H + 5 * dx};
-  grid.periodic = {true, false};
-  grid.cutoff = m.cutoff();
-  CellList<double, 2> cells(grid);
+  m.start(buf); // the hydrostatic start: fluid density, p_ref, the split
+  CellList<double, 2> cells(m.ctx().grid);
   graph::ThreadLimit limit(threads);
   graph::VelocityVerlet<double, 2> vv(buf, cells, m.integrator_settings());
-  m.install(vv, grid);
+  m.install(vv);
   vv.initialise();
   bench::time_steps(state, vv, m.time_step_rule(1.0), buf.size());
 }

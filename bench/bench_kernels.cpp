@@ -22,6 +22,12 @@ namespace bg = biosph::graph;
 
 namespace {
 
+// the Laplacian's input: any scalar field (the kernels hold any field a caller declares)
+struct Diffused : field::Field<field::Shape::scalar> {
+  static constexpr const char* name = "diffused";
+  static constexpr const char* units = "1";
+};
+
 template <class T>
 struct Lattice3 {
   ParticleBuffer<T, 3> buf;
@@ -52,12 +58,12 @@ struct Lattice3 {
       }
       buf.template span<field::Mass>()[k] = T(1000);
       buf.template span<field::Density>()[k] = T(1000 * (1 + 0.01 * u(rng)));
-      buf.template span<field::Nutrient>()[k] = T(u(rng));
+      buf.template span<Diffused>()[k] = T(u(rng));
     }
     cells.rebuild(buf);
     f.assign(count, T(0));
     lap.assign(count, T(0));
-    auto nut = buf.template span<field::Nutrient>();
+    auto nut = buf.template span<Diffused>();
     std::copy(nut.begin(), nut.end(), f.begin());
     count_pairs();
   }

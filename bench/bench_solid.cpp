@@ -14,7 +14,7 @@
 // over a block the size of example 3.1's (17 x 53 particles at 3 um, Wendland C2, h = 1.5 dx),
 // sheared by 10 % and jittered by 0.05 dx. Counter: particles_per_second (of the three).
 
-#include "biosph/graph/solid_model.hpp"
+#include "biosph/graph/model.hpp"
 #include "biosph/physics/geometry.hpp"
 #include "biosph/physics/total_lagrangian.hpp"
 #include "time_steps.hpp"
@@ -32,12 +32,18 @@ namespace {
 template <class T, int Dim>
 void solid_step(benchmark::State& state, int n, int threads) {
   const T dx = T(0.01), side = T(n) * dx;
-  graph::SolidModel<T, Dim> m;
-  m.solid.rho0 = 1000;
-  m.solid.youngs_modulus = 1e6;
-  m.solid.poisson_ratio = 0.3;
-  m.dx = dx;
-  m.skin = T(0.05) * dx;
+  physics::SolidParams solid;
+  solid.rho0 = 1000;
+  solid.youngs_modulus = 1e6;
+  solid.poisson_ratio = 0.3;
+  graph::ModelSetup setup;
+  setup.resolution.dx = double(dx);
+  setup.skin = 0.05;
+  for (int a = 0; a < Dim; ++a) {
+    setup.domain.lower[a] = -double(side);
+    setup.domain.upper[a] = 2 * double(side);
+  }
+  graph::Model<T, Dim> m(setup, physics::Modules::of(physics::SolidModule{solid}));
   using Vec = std::array<T, Dim>;
   Vec lo{}, hi{};
   hi.fill(side);
@@ -47,23 +53,19 @@ void solid_step(benchmark::State& state, int n, int threads) {
   set.write(buf);
   std::mt19937 rng(1);
   std::uniform_real_distribution<double> u(-1, 1);
-  const double c0 = m.solid.sound_speed(Dim);
+  const double c0 = solid.sound_speed(Dim);
   for (std::size_t i = 0; i < buf.size(); ++i) {
     for (int d = 0; d < Dim; ++d)
       buf.template span<field::Velocity>(d)[i] = T(0.01 * c0 * u(rng));
-    for (int c = 0; c < field::Stress::components(Dim); ++c)
-      buf.template span<field::Stress>(c)[i] = T(1e3 * u(rng));
+    for (int c = 0; c < physics::field::Stress::components(Dim); ++c)
+      buf.template span<physics::field::Stress>(c)[i] = T(1e3 * u(rng));
   }
-  GridSpec<T, Dim> grid;
-  grid.lower.fill(-side);
-  grid.upper.fill(2 * side);
-  grid.cutoff = m.cutoff();
-  CellList<T, Dim> cells(grid);
+  CellList<T, Dim> cells(m.ctx().grid);
   graph::ThreadLimit limit(threads);
   auto settings = m.integrator_settings();
   settings.rebuild_every = 10;
   graph::VelocityVerlet<T, Dim> vv(buf, cells, settings);
-  m.install(vv, grid);
+  m.install(vv);
   vv.initialise();
   bench::time_steps(state, vv, m.time_step_rule(1.0), buf.size());
 }
@@ -83,7 +85,7 @@ void reference_passes(benchmark::State& state, Backend backend) {
     for (int d = 0; d < 2; ++d)
       buf.span<field::Velocity>(d)[i] = 1e-4 * u(rng);
     for (int c = 0; c < 4; ++c)
-      buf.span<field::StressTerm>(c)[i] = 1e-6 * u(rng);
+      buf.span<physics::field::StressTerm>(c)[i] = 1e-6 * u(rng);
   }
   physics::ReferenceSetting<double, 2> setting{
       SmoothingKernel<double, 2>::from_spacing(dx, default_h_over_dx, KernelShape::wendland_c2),

@@ -1,6 +1,7 @@
-# biosph::graph: the only part that knows oneTBB. Parallel cell-block loops now; the stage
-# flow graph and the multi-rate scheduler arrive with the stage-graph issue.
-add_library(biosph_graph src/parallel.cpp src/pipeline.cpp)
+# biosph::graph: the only part that knows oneTBB. The parallel cell-block loops, the stage flow
+# graph (pipeline), the integrator, the time loop (scheduler) and the model built from physics
+# modules (docs/graph.md).
+add_library(biosph_graph src/parallel.cpp)
 add_library(biosph::graph ALIAS biosph_graph)
 set_target_properties(biosph_graph PROPERTIES EXPORT_NAME graph OUTPUT_NAME biosph_graph
                                               POSITION_INDEPENDENT_CODE ON)

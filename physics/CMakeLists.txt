@@ -1,6 +1,6 @@
 # biosph::physics: stages and per-pair laws of MODEL.md. No TBB, no I/O. The pair passes are
 # compiled here, once, with the build's instruction set.
-add_library(biosph_physics src/fluid.cpp src/interface.cpp src/solid.cpp
+add_library(biosph_physics src/fluid.cpp src/interface.cpp src/schema.cpp src/solid.cpp
                            src/total_lagrangian.cpp)
 add_library(biosph::physics ALIAS biosph_physics)
 set_target_properties(biosph_physics PROPERTIES EXPORT_NAME physics OUTPUT_NAME biosph_physics

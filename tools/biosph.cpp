@@ -18,6 +18,7 @@
 #include <Eigen/Core>
 
 #include <atomic>
+#include <fstream>
 #include <iomanip>
 #include <iostream>
 
@@ -54,30 +55,62 @@ int info() {
   return 0;
 }
 
-int check(const std::string& file, const std::vector<std::string>& sets) {
+int check(const std::string& file, const std::vector<std::string>& sets, int threads) {
   const auto c = biosph::io::load_case(file, sets);
-  const auto e = biosph::tools::estimate_case(c);
   std::cout << "# " << file << ": valid\n# resolved parameters (defaults included)\n"
             << c.describe();
   for (const auto& n : c.notes)
     std::cout << "# note: " << n << "\n";
+  std::cout << "# modules:";
+  c.modules.for_each([&](const auto& m, bool on) {
+    if (on)
+      std::cout << " " << m.name;
+  });
+  std::cout << "\n" << std::flush;
+  const auto e = biosph::tools::estimate_case(c, threads);
+  const bool sub = c.params<biosph::physics::InterfaceModule>().sub_cycle &&
+                   c.runs<biosph::physics::InterfaceModule>();
   std::cout << "# particles: " << e.fluid << " fluid, " << e.biofilm << " biofilm, " << e.walls
             << " wall, " << e.fluid + e.biofilm + e.walls << " in all\n"
-            << "# "
-            << (c.sub_cycle_solid            ? "sound speed c0 (the solid is sub-cycled)"
-                : c.has_fluid && c.has_solid ? "largest wave speed (fluid c0, solid P-wave)"
-                : c.has_solid                ? "P-wave speed of the solid"
-                                             : "sound speed c0")
-            << " = " << e.sound_speed << " m/s\n"
+            << "# largest wave speed of the step's rule"
+            << (sub ? " (the solid is sub-cycled)" : "") << " = " << e.sound_speed << " m/s\n"
             << "# first time step " << e.dt << " s (Eq. 40), about " << e.steps
             << " steps to run.end_time";
-  if (c.sub_cycle_solid)
+  if (sub)
     std::cout << ", the solid taking " << e.solid_substeps << " steps in each";
   std::cout << "\n"
-            << "# memory about " << human_bytes(e.memory_bytes) << "; cost about "
-            << std::setprecision(3) << e.seconds
-            << " s on 2 cores of the AVX-512 machine the benchmarks ran on (docs/fsi.md, "
-               "\"Throughput\"); a 2-core AVX2 machine took about 3.3 times as long\n";
+            << "# memory about " << human_bytes(e.memory_bytes) << " for the particles; cost "
+            << "about " << std::setprecision(3) << e.seconds << " s here (" << e.timed_steps
+            << " steps timed, " << e.seconds_per_step * 1e3
+            << " ms each; the step can change as the flow develops)\n";
+  return 0;
+}
+
+// Every key this build knows, as the Markdown tables of docs/case-file.md; with a file, rewrites
+// that file's marked tables in place (the doc is generated from the parameter tables).
+int keys(const std::string& doc_file) {
+  if (doc_file.empty()) {
+    for (const auto& [section, table] : biosph::io::key_tables())
+      std::cout << "## " << section << "\n\n" << table << "\n";
+    return 0;
+  }
+  std::ifstream in(doc_file);
+  const std::string doc{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  std::string updated;
+  try {
+    updated = biosph::io::with_key_tables(doc);
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "error: " << doc_file << ": " << e.what() << "\n";
+    return 2;
+  }
+  if (updated == doc) {
+    std::cout << doc_file << ": the key tables are current\n";
+    return 0;
+  }
+  const std::string temporary = doc_file + ".tmp";
+  std::ofstream(temporary) << updated;
+  std::filesystem::rename(temporary, doc_file);
+  std::cout << doc_file << ": key tables rewritten\n";
   return 0;
 }
 
@@ -85,7 +118,7 @@ int run(const std::string& file, const std::vector<std::string>& sets, const std
         int threads, const std::string& resume) {
   const auto c = biosph::io::load_case(file, sets);
   biosph::tools::RunOptions opt;
-  opt.output = std::filesystem::path(out.empty() ? c.output_directory : out);
+  opt.output = std::filesystem::path(out.empty() ? c.output.directory : out);
   opt.threads = threads;
   opt.resume = resume;
   opt.progress = &std::cerr;
@@ -124,9 +157,19 @@ int main(int argc, char** argv) {
                    "run.max_steps and output.* may differ)")
       ->check(CLI::ExistingFile);
 
-  auto* check_cmd = app.add_subcommand("check", "validate a case file and estimate its cost");
+  auto* check_cmd = app.add_subcommand("check", "validate a case file and time a few of its steps");
   check_cmd->add_option("case", file, "the case file (TOML)")->required()->check(CLI::ExistingFile);
   check_cmd->add_option("--set", sets, "override a case value, key=value (repeatable)");
+  check_cmd->add_option("--threads", threads, "worker threads for the timed steps")
+      ->check(CLI::Range(1, 1024));
+
+  std::string doc_file;
+  auto* keys_cmd = app.add_subcommand(
+      "keys", "every case key with its type, default and meaning (docs/case-file.md's tables)");
+  keys_cmd
+      ->add_option("--doc", doc_file,
+                   "rewrite the tables between this file's '<!-- keys: section -->' markers")
+      ->check(CLI::ExistingFile);
 
   app.add_subcommand("info", "version, precision, SIMD instruction set, dependency versions");
   app.footer("Exit codes: 0 success, 1 the run failed, 2 bad command line, case file or "
@@ -142,7 +185,9 @@ int main(int argc, char** argv) {
     if (run_cmd->parsed())
       return run(file, sets, out, threads, resume);
     if (check_cmd->parsed())
-      return check(file, sets);
+      return check(file, sets, threads);
+    if (keys_cmd->parsed())
+      return keys(doc_file);
     return info();
   } catch (const biosph::io::CaseError& e) {
     std::cerr << "error: " << e.what() << "\n";

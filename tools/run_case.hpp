@@ -33,14 +33,17 @@ struct RunSummary {
 struct CaseEstimate {
   std::size_t fluid = 0, walls = 0, biofilm = 0;
   double sound_speed = 0; ///< c0 used [m/s]
-  double dt = 0;          ///< first time step (Eq. 40 at rest, with gravity) [s]
+  double dt = 0;          ///< first time step (Eq. 40 after the initial forces) [s]
   double steps = 0;
   unsigned solid_substeps = 1; ///< a sub-cycled solid's steps in each of the fluid's
-  double memory_bytes = 0;
-  double seconds = 0; ///< at the throughput measured on the AVX-512 machine (docs/fsi.md)
+  double memory_bytes = 0;     ///< the particles' fields
+  int timed_steps = 0;         ///< steps of the case timed on this machine
+  double seconds_per_step = 0; ///< their mean wall time
+  double seconds = 0;          ///< steps times seconds_per_step
 };
 
 RunSummary run_case(const io::Case& c, const RunOptions& options);
-CaseEstimate estimate_case(const io::Case& c);
+/// Builds the case and times a few of its steps on this machine (threads 0: all cores).
+CaseEstimate estimate_case(const io::Case& c, int threads = 0);
 
 } // namespace biosph::tools

@@ -1,5 +1,6 @@
-// Case-file reading: TOML through toml++, then one pass that takes every known key, and one
-// check per value. Messages are "file:line: key: what".
+// Case-file reading: TOML through toml++, then every key through its row of a parameter table
+// (physics/schema.hpp), then the checks that look at several keys. Messages are
+// "file:line: key: what".
 
 #include "biosph/io/case_file.hpp"
 
@@ -7,68 +8,198 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <fstream>
 #include <set>
 #include <sstream>
+#include <stdexcept>
 
 namespace biosph::io {
 
+namespace schema = physics::schema;
+using schema::BoundKey;
+using schema::Type;
+
+// --- The run's own tables --------------------------------------------------------------------
+
+const schema::Table<CaseHeader>& CaseHeader::table() {
+  using namespace schema;
+  static const Table<CaseHeader> t{
+      "case",
+      {text("name", &CaseHeader::name,
+            "names the output files (`<name>.xdmf`, `<name>_monitor.csv`): a word of letters, "
+            "digits, `_`, `-` and `.`"),
+       integer("dimension", &CaseHeader::dimension, between(2, 3), "", "2 or 3"),
+       choice("precision", &CaseHeader::precision, {"double", "float"},
+              "the arithmetic of the whole run")}};
+  return t;
+}
+
+const schema::Table<RunParams>& RunParams::table() {
+  using namespace schema;
+  static const Table<RunParams> t{
+      "run",
+      {restart_may_change(
+           required(number("end_time", &RunParams::end_time, positive(), "s", "simulated time"))),
+       number("time_step_safety", &RunParams::time_step_safety, between(0, 1, true, false), "",
+              "factor on the Eq. 40 step"),
+       number("skin", &RunParams::skin, between(0, 1), "dx", "re-sort distance, in dx"),
+       restart_may_change(integer("max_steps", &RunParams::max_steps, at_least(0), "",
+                                  "stop after this many steps (0: no limit)"))}};
+  return t;
+}
+
+const schema::Table<OutputParams>& OutputParams::table() {
+  using namespace schema;
+  using O = OutputParams;
+  static const Table<O> t{
+      "output",
+      {restart_may_change(
+           text("directory", &O::directory, "where the run writes (`--out` overrides it)")),
+       restart_may_change(number("every", &O::every, at_least(0), "s",
+                                 "snapshot interval (0: the first and the last state only)")),
+       restart_may_change(text_list("fields", &O::fields, {},
+                                    "the snapshot's fields (the position is always written): "
+                                    "those of the modules the case runs, see below")),
+       restart_may_change(number("monitor_every", &O::monitor_every, at_least(0), "s",
+                                 "monitor CSV interval (0: at every snapshot)")),
+       restart_may_change(
+           number("checkpoint_every", &O::checkpoint_every, at_least(0), "s",
+                  "checkpoint interval (0: only at the end of the run and on SIGINT)"))}};
+  return t;
+}
+
 namespace {
 
-// The schema: table -> keys. [[geometry]] entries have their own key set.
-const std::map<std::string, std::vector<std::string>>& schema() {
-  static const std::map<std::string, std::vector<std::string>> s{
-      {"case", {"name", "dimension", "precision"}},
-      {"domain", {"lower", "upper", "periodic"}},
-      {"resolution", {"dx", "h_over_dx", "kernel"}},
-      {"fluid",
-       {"density", "viscosity", "sound_speed", "max_speed", "depth", "viscous_form",
-        "initial_pressure"}},
-      {"solid",
-       {"density",
-        "youngs_modulus",
-        "shear_modulus",
-        "poisson_ratio",
-        "max_poisson_ratio",
-        "plane",
-        "alpha",
-        "beta",
-        "artificial_stress",
-        "stress_epsilon",
-        "stress_exponent",
-        "correct_gradient",
-        "reference_pressure",
-        "interface_divergence",
-        "viscous_coupling",
-        "interface_acceleration",
-        "formulation",
-        "hourglass",
-        "h_over_dx",
-        "sub_cycle"}},
-      {"forces", {"gravity", "body_force", "ramp_time", "damping", "hydrostatic_split"}},
-      {"run", {"end_time", "time_step_safety", "skin", "max_steps"}},
-      {"output", {"directory", "every", "fields", "monitor_every", "checkpoint_every"}},
-  };
-  return s;
+// [[geometry]], [[probe]] and [[phase]] entries: their keys through tables too; what depends on
+// several keys is checked after.
+const schema::Table<GeometryItem>& geometry_table() {
+  using namespace schema;
+  using G = GeometryItem;
+  static const Table<G> t{
+      "geometry",
+      {default_doc(text("name", &G::name, "optional; a `[[phase]]` refers to walls by it"), "none"),
+       required(choice("type", &G::type, {"box", "half_ellipsoid", "walls"},
+                       "a lattice block of particles, a dome of particles on a base plane (a "
+                       "colony), or dummy wall layers")),
+       default_doc(vector("lower", &G::lower, "m",
+                          "box, walls (required): the box; for walls, the region they surround"),
+                   "required (box, walls)"),
+       default_doc(vector("upper", &G::upper, "m", "its upper corner"), "required (box, walls)"),
+       default_doc(vector("centre", &G::centre, "m", "half_ellipsoid (required): the base centre"),
+                   "required (half_ellipsoid)"),
+       default_doc(
+           vector("semi_axes", &G::semi_axes, "m", "half_ellipsoid (required): the semi-axes"),
+           "required (half_ellipsoid)"),
+       choice("axis", &G::axis, {"x", "y", "z"}, "half_ellipsoid: the axis it rises along"),
+       choice("phase", &G::phase, {"fluid", "biofilm"}, "box and half_ellipsoid"),
+       flag("anchored", &G::anchored,
+            "biofilm only: the particles are held fixed (a clamp, a root on the substratum)"),
+       default_doc(
+           vector("velocity", &G::velocity, "m/s",
+                  "initial velocity of a box; the velocity of a moving wall (a Couette plate)"),
+           "0"),
+       integer("layers", &G::layers, between(1, 10), "",
+               "walls only: at least 2h thick (MODEL.md sec. 7)"),
+       default_doc(
+           text_list("sides", &G::sides, {},
+                     "walls only (required): which sides of the region get walls, of \"x-\", "
+                     "\"x+\", \"y-\", \"y+\", \"z-\", \"z+\""),
+           "required (walls)")}};
+  return t;
 }
-const std::vector<std::string>& probe_keys() {
-  static const std::vector<std::string> k{"name",  "points", "from", "to",
-                                          "count", "fields", "every"};
-  return k;
+
+// A probe's line (from, to, count) before it becomes points.
+struct ProbeEntry {
+  Probe probe;
+  std::array<double, 3> from{}, to{};
+  std::int64_t count = 0;
+};
+const schema::Table<ProbeEntry>& probe_table() {
+  using namespace schema;
+  using P = ProbeEntry;
+  static const std::vector<std::string> names{"velocity", "pressure", "density"};
+  Key<P> fields{key_info("fields", Type::text_list, "", "what to interpolate"),
+                [](P& p, const Value& v) {
+                  p.probe.fields.clear();
+                  for (const auto& s : std::get<std::vector<std::string>>(v))
+                    p.probe.fields.push_back(physics::ProbeField(
+                        std::find(names.begin(), names.end(), s) - names.begin()));
+                },
+                [](const P& p) {
+                  std::vector<std::string> out;
+                  for (const auto f : p.probe.fields)
+                    out.push_back(names[std::size_t(f)]);
+                  return Value(out);
+                }};
+  fields.info.choices = names;
+  static const Table<P> t{
+      "probe",
+      {Key<P>{key_info("name", Type::text, "", "names the CSV: `<case>_probe_<name>.csv`"),
+              [](P& p, const Value& v) { p.probe.name = std::get<std::string>(v); },
+              [](const P& p) { return Value(p.probe.name); }},
+       default_doc(Key<P>{key_info("points", Type::points, "m", "a point probe: these points"),
+                          [](P& p, const Value& v) {
+                            p.probe.points = std::get<std::vector<std::array<double, 3>>>(v);
+                          },
+                          [](const P& p) { return Value(p.probe.points); }},
+                   "none"),
+       default_doc(vector("from", &P::from, "m", "a line probe: its first point"), "none"),
+       default_doc(vector("to", &P::to, "m", "a line probe: its last point"), "none"),
+       default_doc(integer("count", &P::count, between(2, 100000), "",
+                           "a line probe: this many points evenly from `from` to `to`"),
+                   "none"),
+       fields,
+       Key<P>{
+           key_info("every", Type::number, "s",
+                    "sampling interval (0: the monitor's); a sample is taken at the first step at "
+                    "or after each time",
+                    at_least(0)),
+           [](P& p, const Value& v) { p.probe.every = std::get<double>(v); },
+           [](const P& p) { return Value(p.probe.every); }}}};
+  return t;
 }
-const std::vector<std::string>& phase_keys() {
-  static const std::vector<std::string> k{
-      "name",          "duration", "stop_when", "min_duration",    "walls",
-      "wall_velocity", "flux",     "flux_axis", "flux_relaxation", "stop_hold"};
-  return k;
+
+const schema::Table<RunPhase>& phase_table() {
+  using namespace schema;
+  using R = RunPhase;
+  static const Table<R> t{
+      "phase",
+      {text("name", &R::name, "printed when the phase starts"),
+       default_doc(number("duration", &R::duration, positive(), "s",
+                          "the phase ends this long after it started"),
+                   "none"),
+       default_doc(
+           text(
+               "stop_when", &R::stop_when,
+               "`\"<quantity> < X\"`: the phase ends at the first monitor sample where this holds; "
+               "the quantity is a monitor column of the modules the case runs (kinetic_energy, "
+               "max_speed; biofilm_max_speed, tip_speed with a biofilm), X > 0 in its units"),
+           "none"),
+       number("min_duration", &R::min_duration, at_least(0), "s",
+              "the stop rule is not checked before the phase is this old (needs `stop_when`)"),
+       number("stop_hold", &R::stop_hold, at_least(0), "s",
+              "the stop rule must hold at every monitor sample for this long before the phase "
+              "ends (needs `stop_when`)"),
+       default_doc(text("walls", &R::walls,
+                        "a walls geometry's `name`: when the phase starts, its particles take "
+                        "`wall_velocity`"),
+                   "none"),
+       default_doc(vector("wall_velocity", &R::wall_velocity, "m/s", "goes with `walls`"), "none"),
+       default_doc(
+           number("flux", &R::flux, any(), "m^2/s (2D), m^3/s (3D)",
+                  "a flux drive: while the phase runs, a uniform driving acceleration holds the "
+                  "fluid's volume flux along `flux_axis` at this"),
+           "none"),
+       choice("flux_axis", &R::flux_axis, {"x", "y", "z"}, "the axis of `flux`, a periodic one"),
+       default_doc(number("flux_relaxation", &R::flux_relaxation, positive(), "s",
+                          "goes with `flux`: errors relax over this time"),
+                   "none")}};
+  return t;
 }
-const std::vector<std::string>& geometry_keys() {
-  static const std::vector<std::string> k{"name",     "type",     "phase",     "lower",
-                                          "upper",    "velocity", "layers",    "sides",
-                                          "anchored", "centre",   "semi_axes", "axis"};
-  return k;
-}
+
+// --- Reading -----------------------------------------------------------------------------------
 
 std::size_t edit_distance(const std::string& a, const std::string& b) {
   std::vector<std::size_t> row(b.size() + 1);
@@ -91,7 +222,7 @@ std::string nearest(const std::string& key, const std::vector<std::string>& cand
   std::size_t best_d = std::string::npos;
   for (const auto& c : candidates) {
     const std::size_t d = edit_distance(key, c);
-    if (d < best_d) {
+    if (d < best_d && c != key) {
       best_d = d;
       best = c;
     }
@@ -99,46 +230,20 @@ std::string nearest(const std::string& key, const std::vector<std::string>& cand
   return best_d <= std::max<std::size_t>(2, key.size() / 3) ? best : std::string();
 }
 
-std::string fmt_double(double v) {
-  std::ostringstream s;
-  s.precision(10);
-  s << v;
-  return s.str();
+std::string quoted_list(const std::vector<std::string>& names) {
+  std::string list;
+  for (const auto& a : names)
+    list += (list.empty() ? "" : ", ") + ("\"" + a + "\"");
+  return list;
 }
 
-// Every particle of a case sits on one lattice, at (k + 1/2) dx from the origin, so each
-// geometry face goes to the nearest multiple of dx: it moves by at most dx/2, the particles
-// stay inside the box as written, and two entries that share a face meet without seam or
-// overlap at any dx. Filled from its own lower face instead, a 0.03 m clamp at dx = 0.05/24
-// gets 14 columns and leaves 1.4 dx to the plate beside it (docs/case-file.md, "The lattice").
-void snap_to_lattice(GeometryItem& g, std::size_t index, int dim, double dx,
-                     std::vector<std::string>& notes) {
-  const std::string what = "geometry[" + std::to_string(index) + "]" +
-                           (g.name.empty() ? std::string() : " \"" + g.name + "\"");
-  auto snap = [&](double& x, const std::string& which) {
-    const double to = dx * std::round(x / dx);
-    if (std::abs(to - x) > 1e-9 * dx)
-      notes.push_back(what + ": " + which + " " + fmt_double(x) + " m is " + fmt_double(x / dx) +
-                      " dx from the origin; it goes to the lattice face " + fmt_double(to) +
-                      " m (docs/case-file.md, \"The lattice\")");
-    x = to;
-  };
-  static constexpr const char* axis_name[] = {"x", "y", "z"};
-  for (int a = 0; a < dim; ++a) {
-    if (g.type == "half_ellipsoid") {
-      snap(g.centre[a], std::string("centre's ") + axis_name[a]);
-      g.lower[a] = g.centre[a] - (a == g.axis ? 0 : g.semi_axes[a]);
-      g.upper[a] = g.centre[a] + g.semi_axes[a];
-    } else {
-      snap(g.lower[a], std::string("face ") + axis_name[a] + "-");
-      snap(g.upper[a], std::string("face ") + axis_name[a] + "+");
-    }
-  }
+std::string fmt_double(double v) {
+  return schema::format_number(v);
 }
 
 class Reader {
  public:
-  Reader(std::string file)
+  explicit Reader(std::string file)
       : file_(std::move(file)) {}
 
   [[noreturn]] void fail(const toml::node* n, const std::string& key,
@@ -150,31 +255,38 @@ class Reader {
     m << ": " << key << ": " << what;
     throw CaseError(m.str());
   }
-  [[noreturn]] void fail_missing(const std::string& key, const std::string& what) const {
-    throw CaseError(file_ + ": " + key + ": " + what);
+
+  static std::string type_name(const toml::node& n) {
+    switch (n.type()) {
+    case toml::node_type::string:
+      return "a string";
+    case toml::node_type::integer:
+      return "an integer";
+    case toml::node_type::floating_point:
+      return "a number";
+    case toml::node_type::boolean:
+      return "a boolean";
+    case toml::node_type::array:
+      return "an array";
+    case toml::node_type::table:
+      return "a table";
+    default:
+      return "a date or time";
+    }
   }
 
   double number(const toml::node& n, const std::string& key) const {
-    if (auto v = n.value<double>(); v && (n.is_floating_point() || n.is_integer()))
+    if (auto v = n.value<double>(); v && (n.is_floating_point() || n.is_integer())) {
+      if (!std::isfinite(*v))
+        fail(&n, key, "must be a finite number, got " + fmt_double(*v));
       return *v;
+    }
     fail(&n, key, "expected a number, got " + type_name(n));
   }
   std::string string(const toml::node& n, const std::string& key) const {
     if (auto v = n.value<std::string>(); v && n.is_string())
       return *v;
     fail(&n, key, "expected a string, got " + type_name(n));
-  }
-  /// Every key of an array-of-tables entry must be one of `keys` (nearest one suggested).
-  void known_keys(const toml::table& entry, const std::vector<std::string>& keys,
-                  const std::string& at) const {
-    for (auto&& [k, v] : entry) {
-      const std::string n(k.str());
-      if (std::find(keys.begin(), keys.end(), n) == keys.end()) {
-        const std::string hint = nearest(n, keys);
-        fail(&v, at + "." + n,
-             "unknown key" + (hint.empty() ? std::string() : "; did you mean '" + hint + "'?"));
-      }
-    }
   }
   bool boolean(const toml::node& n, const std::string& key) const {
     if (auto v = n.value<bool>(); v && n.is_boolean())
@@ -197,28 +309,170 @@ class Reader {
     for (std::size_t i = 0; i < a->size(); ++i)
       each(*a->get(i), i);
   }
-  static std::string type_name(const toml::node& n) {
-    switch (n.type()) {
-    case toml::node_type::string:
-      return "a string";
-    case toml::node_type::integer:
-      return "an integer";
-    case toml::node_type::floating_point:
-      return "a number";
-    case toml::node_type::boolean:
-      return "a boolean";
-    case toml::node_type::array:
-      return "an array";
-    case toml::node_type::table:
-      return "a table";
-    default:
-      return "a date or time";
+  std::array<double, 3> point(const toml::node& n, const std::string& key, int dim) const {
+    std::array<double, 3> x{};
+    array(n, key, std::size_t(dim),
+          [&](const toml::node& e, std::size_t i) { x[i] = number(e, key); });
+    return x;
+  }
+
+  /// The value of node n for its row, checked against the row's type, range and choices.
+  schema::Value value(const toml::node& n, const schema::KeyInfo& k, const std::string& key,
+                      int dim) const {
+    auto in_range = [&](double x, const std::string& shown) {
+      if (!k.range.contains(x))
+        fail(&n, key,
+             "must " +
+                 std::string(std::isfinite(k.range.lower) && std::isfinite(k.range.upper) ? "lie "
+                                                                                          : "be ") +
+                 k.range.text() + (k.unit.empty() ? "" : " " + k.unit) + ", got " + shown);
+    };
+    switch (k.type) {
+    case Type::number: {
+      const double x = number(n, key);
+      in_range(x, fmt_double(x));
+      return x;
+    }
+    case Type::integer: {
+      const auto x = integer(n, key);
+      in_range(double(x), std::to_string(x));
+      return x;
+    }
+    case Type::boolean:
+      return boolean(n, key);
+    case Type::text:
+      return string(n, key);
+    case Type::choice: {
+      const std::string s = string(n, key);
+      if (std::find(k.choices.begin(), k.choices.end(), s) == k.choices.end())
+        fail(&n, key, "\"" + s + "\" is not one of " + quoted_list(k.choices));
+      return s;
+    }
+    case Type::vector:
+      return point(n, key, dim);
+    case Type::flags: {
+      std::array<bool, 3> b{};
+      array(n, key, std::size_t(dim),
+            [&](const toml::node& e, std::size_t i) { b[i] = boolean(e, key); });
+      return b;
+    }
+    case Type::text_list: {
+      std::vector<std::string> list;
+      array(n, key, 0, [&](const toml::node& e, std::size_t) {
+        const std::string s = string(e, key);
+        if (!k.choices.empty() &&
+            std::find(k.choices.begin(), k.choices.end(), s) == k.choices.end()) {
+          const std::string hint = nearest(s, k.choices);
+          fail(&e, key,
+               "\"" + s + "\" is not one of " + quoted_list(k.choices) +
+                   (hint.empty() ? std::string() : "; did you mean \"" + hint + "\"?"));
+        }
+        list.push_back(s);
+      });
+      return list;
+    }
+    case Type::points: {
+      std::vector<std::array<double, 3>> list;
+      array(n, key, 0,
+            [&](const toml::node& e, std::size_t) { list.push_back(point(e, key, dim)); });
+      if (list.empty())
+        fail(&n, key, "is empty");
+      return list;
+    }
+    }
+    fail(&n, key, "unknown type");
+  }
+
+  /// Every key of `table` (a section, or an array entry) must be one of `keys`; each one there
+  /// is read into its member. `at` prefixes the names in messages ("fluid", "geometry[2]");
+  /// `given` collects "at.key" of the keys read.
+  void read(const toml::table& table, const std::vector<BoundKey>& keys, const std::string& at,
+            int dim, std::vector<std::string>& given) const {
+    std::vector<std::string> names;
+    for (const auto& k : keys)
+      names.push_back(k.info->name);
+    for (auto&& [name, node] : table) {
+      const std::string n(name.str());
+      if (std::find(names.begin(), names.end(), n) == names.end()) {
+        const std::string hint = nearest(n, names);
+        fail(&node, at + "." + n,
+             "unknown key" +
+                 (hint.empty() ? std::string() : "; did you mean '" + at + "." + hint + "'?"));
+      }
+    }
+    for (const auto& k : keys) {
+      const std::string key = at + "." + k.info->name;
+      if (const auto* node = table.get(k.info->name)) {
+        k.set(value(*node, *k.info, key, dim));
+        given.push_back(key);
+      } else if (k.info->required && entry) {
+        missing(&table, key, *k.info);
+      }
     }
   }
+  /// An array entry's required keys are checked as it is read (`entry`); a plain table's once
+  /// everything else is, with missing().
+  bool entry = false;
+  [[noreturn]] void missing(const toml::node* n, const std::string& key,
+                            const schema::KeyInfo& k) const {
+    fail(n, key, "required (" + k.doc + (k.unit.empty() ? "" : " in " + k.unit) + ")");
+  }
+
+  const std::string& file() const { return file_; }
 
  private:
   std::string file_;
 };
+
+// The plain tables of a case, bound to its members, in listing order: the run's own and every
+// module's (a module's table may share a section with another's: the interface keys in
+// [solid]).
+std::vector<BoundKey> plain_keys(Case& c) {
+  std::vector<BoundKey> keys;
+  auto add = [&](auto&& bound) { keys.insert(keys.end(), bound.begin(), bound.end()); };
+  add(schema::bind(CaseHeader::table(), c.header));
+  add(schema::bind(physics::Domain::table(), c.domain));
+  add(schema::bind(physics::Resolution::table(), c.resolution));
+  // a module's own section first, then a coupling's keys in another's section ([solid]'s
+  // interface keys after the solid's)
+  for (const bool own : {true, false})
+    c.modules.for_each([&](auto& m, bool) {
+      const auto& table = std::remove_reference_t<decltype(m)>::params_type::table();
+      if ((table.section == m.name) == own)
+        add(schema::bind(table, m.params));
+    });
+  add(schema::bind(physics::Forces::table(), c.forces));
+  add(schema::bind(RunParams::table(), c.run));
+  add(schema::bind(OutputParams::table(), c.output));
+  // the sections in the order they first appear
+  std::vector<std::string> order;
+  for (const auto& k : keys)
+    if (std::find(order.begin(), order.end(), k.section) == order.end())
+      order.push_back(k.section);
+  std::stable_sort(keys.begin(), keys.end(), [&](const BoundKey& a, const BoundKey& b) {
+    return std::find(order.begin(), order.end(), a.section) <
+           std::find(order.begin(), order.end(), b.section);
+  });
+  return keys;
+}
+
+std::vector<BoundKey> section_keys(const std::vector<BoundKey>& all, const std::string& section) {
+  std::vector<BoundKey> out;
+  for (const auto& k : all)
+    if (k.section == section)
+      out.push_back(k);
+  return out;
+}
+
+std::vector<std::string> sections_of(const std::vector<BoundKey>& keys) {
+  std::vector<std::string> out;
+  for (const auto& k : keys)
+    if (std::find(out.begin(), out.end(), k.section) == out.end())
+      out.push_back(k.section);
+  return out;
+}
+
+const std::vector<std::string> entry_tables{"geometry", "probe", "phase"};
 
 void apply_override(toml::table& root, const std::string& text, const std::string& file) {
   const auto eq = text.find('=');
@@ -230,9 +484,11 @@ void apply_override(toml::table& root, const std::string& text, const std::strin
   if (dot == std::string::npos)
     throw CaseError("--set " + text + ": the key needs its table, e.g. fluid.viscosity");
   const std::string table = key.substr(0, dot), name = key.substr(dot + 1);
-  const auto it = schema().find(table);
-  if (it == schema().end() ||
-      std::find(it->second.begin(), it->second.end(), name) == it->second.end()) {
+  Case scratch;
+  bool known = false;
+  for (const auto& k : plain_keys(scratch))
+    known = known || k.full_name() == key;
+  if (!known) {
     const std::string hint = nearest(key, schema_keys());
     throw CaseError("--set " + text + ": unknown key '" + key + "'" +
                     (hint.empty() ? "" : "; did you mean '" + hint + "'?"));
@@ -253,23 +509,625 @@ void apply_override(toml::table& root, const std::string& text, const std::strin
   t->insert_or_assign(name, *parsed.get("v"));
 }
 
+// Unknown tables first, then every plain key through its row; [case] first, since the other
+// tables' vectors have case.dimension entries.
+void read_plain_tables(const toml::table& root, const Reader& r, Case& c,
+                       std::vector<std::string>& given) {
+  const auto keys = plain_keys(c);
+  const auto sections = sections_of(keys);
+  std::vector<std::string> tables = sections;
+  tables.insert(tables.end(), entry_tables.begin(), entry_tables.end());
+  for (auto&& [k, v] : root) {
+    const std::string table(k.str());
+    if (std::find(entry_tables.begin(), entry_tables.end(), table) != entry_tables.end()) {
+      if (!v.is_array_of_tables())
+        r.fail(&v, table, "expected [[" + table + "]] entries");
+      continue;
+    }
+    if (std::find(sections.begin(), sections.end(), table) == sections.end()) {
+      const std::string hint = nearest(table, tables);
+      r.fail(&v, table,
+             "unknown table" + (hint.empty() ? std::string() : "; did you mean [" + hint + "]?"));
+    }
+    if (!v.is_table())
+      r.fail(&v, table, "expected a table [" + table + "]");
+  }
+  const toml::table empty;
+  auto table_of = [&](const std::string& s) {
+    const auto* t = root[s].as_table();
+    return t ? t : &empty;
+  };
+  r.read(*table_of("case"), section_keys(keys, "case"), "case", 2, given);
+  for (const auto& s : sections)
+    if (s != "case")
+      r.read(*table_of(s), section_keys(keys, s), s, c.header.dimension, given);
+}
+
+// The case name names files in the output directory: a plain word, never a path.
+void check_name(const toml::table& root, const Reader& r, const std::string& name) {
+  const bool ok = !name.empty() && name.size() <= 200 && name != "." && name != ".." &&
+                  std::all_of(name.begin(), name.end(), [](unsigned char ch) {
+                    return std::isalnum(ch) || ch == '_' || ch == '-' || ch == '.';
+                  });
+  if (!ok)
+    r.fail(root["case"]["name"].node(), "case.name",
+           "\"" + name +
+               "\" is not a name for output files: use letters, digits, '_', '-' and "
+               "'.' (no path, not empty)");
+}
+
+void check_domain_and_resolution(const toml::table& root, const Reader& r, const Case& c) {
+  const int dim = c.header.dimension;
+  for (int a = 0; a < dim; ++a)
+    if (!(c.domain.upper[a] > c.domain.lower[a]))
+      r.fail(root["domain"]["upper"].node(), "domain.upper",
+             "must exceed domain.lower on every axis (axis " + std::to_string(a) + ")");
+  // a periodic axis maps the lattice onto itself only if its length is whole spacings
+  // (docs/case-file.md, "The lattice"); else the particles meet across it off one spacing
+  for (int a = 0; a < dim; ++a) {
+    const double spacings = c.domain.length(a) / c.resolution.dx;
+    if (c.domain.periodic[a] && std::abs(spacings - std::round(spacings)) > 1e-6)
+      r.fail(root["resolution"]["dx"].node(), "resolution.dx",
+             "the periodic domain is " + fmt_double(spacings) + " spacings long on axis " +
+                 std::to_string(a) +
+                 ": a periodic axis needs a whole number, or the particles meet across it " +
+                 "at other than dx");
+  }
+}
+
+// Every particle of a case sits on one lattice, at (k + 1/2) dx from the origin, so each
+// geometry face goes to the nearest multiple of dx: it moves by at most dx/2, the particles
+// stay inside the box as written, and two entries that share a face meet without seam or
+// overlap at any dx. Filled from its own lower face instead, a 0.03 m clamp at dx = 0.05/24
+// gets 14 columns and leaves 1.4 dx to the plate beside it (docs/case-file.md, "The lattice").
+void snap_to_lattice(GeometryItem& g, std::size_t index, int dim, double dx,
+                     std::vector<std::string>& notes) {
+  const std::string what = "geometry[" + std::to_string(index) + "]" +
+                           (g.name.empty() ? std::string() : " \"" + g.name + "\"");
+  auto snap = [&](double& x, const std::string& which) {
+    const double to = dx * std::round(x / dx);
+    if (std::abs(to - x) > 1e-9 * dx)
+      notes.push_back(what + ": " + which + " " + fmt_double(x) + " m is " + fmt_double(x / dx) +
+                      " dx from the origin; it goes to the lattice face " + fmt_double(to) +
+                      " m (docs/case-file.md, \"The lattice\")");
+    x = to;
+  };
+  static constexpr const char* axis_name[] = {"x", "y", "z"};
+  for (int a = 0; a < dim; ++a) {
+    if (g.type == GeometryItem::Type::half_ellipsoid) {
+      snap(g.centre[a], std::string("centre's ") + axis_name[a]);
+      g.lower[a] = g.centre[a] - (a == g.axis ? 0 : g.semi_axes[a]);
+      g.upper[a] = g.centre[a] + g.semi_axes[a];
+    } else {
+      snap(g.lower[a], std::string("face ") + axis_name[a] + "-");
+      snap(g.upper[a], std::string("face ") + axis_name[a] + "+");
+    }
+  }
+}
+
+// The keys that go with a type, and those that must be there.
+void check_geometry_keys(const toml::table& entry, const Reader& r, const std::string& at,
+                         const GeometryItem& item) {
+  auto refuse = [&](std::initializer_list<const char*> keys, const std::string& why) {
+    for (const char* k : keys)
+      if (entry.get(k))
+        r.fail(entry.get(k), at + "." + k, why);
+  };
+  auto need = [&](std::initializer_list<const char*> keys) {
+    for (const char* k : keys)
+      if (!entry.get(k))
+        r.fail(&entry, at + "." + k, "required");
+  };
+  if (item.type == GeometryItem::Type::half_ellipsoid) {
+    refuse({"lower", "upper", "layers", "sides"},
+           "a half_ellipsoid is given by centre, semi_axes and axis");
+    need({"centre", "semi_axes"});
+  } else {
+    refuse({"centre", "semi_axes", "axis"}, "belongs to a half_ellipsoid");
+    need({"lower", "upper"});
+  }
+  if (item.type == GeometryItem::Type::walls) {
+    refuse({"phase", "anchored"}, "walls have no phase and are always fixed in place");
+    if (!entry.get("sides"))
+      r.fail(&entry, at + ".sides", "required, e.g. [\"x-\", \"x+\", \"y-\"]");
+  } else {
+    refuse({"layers", "sides"}, "layers and sides belong to walls");
+    if (item.anchored && item.phase != kernels::Phase::biofilm)
+      r.fail(entry.get("anchored"), at + ".anchored", "only biofilm particles can be anchored");
+  }
+}
+
+// Its region, inside the domain; for walls, the sides and the layers that must fit.
+void check_geometry_region(const toml::table& entry, const Reader& r, const std::string& at,
+                           GeometryItem& item, const Case& c) {
+  const int dim = c.header.dimension;
+  if (item.type == GeometryItem::Type::half_ellipsoid) {
+    if (item.axis >= dim)
+      r.fail(entry.get("axis"), at + ".axis",
+             "\"" + std::string(1, char('x' + item.axis)) + "\" is not an axis of this case");
+    for (int a = 0; a < dim; ++a) {
+      if (!(item.semi_axes[a] > 0))
+        r.fail(entry.get("semi_axes"), at + ".semi_axes", "must be > 0 on every axis");
+      item.lower[a] = item.centre[a] - (a == item.axis ? 0 : item.semi_axes[a]);
+      item.upper[a] = item.centre[a] + item.semi_axes[a];
+    }
+  }
+  const bool walls = item.type == GeometryItem::Type::walls;
+  for (int a = 0; a < dim; ++a) {
+    if (!(item.upper[a] > item.lower[a]))
+      r.fail(entry.get("upper"), at + ".upper", "must exceed lower on every axis");
+    const double margin = walls ? 0 : 1e-12;
+    if (item.lower[a] < c.domain.lower[a] - margin || item.upper[a] > c.domain.upper[a] + margin)
+      r.fail(entry.get(item.type == GeometryItem::Type::half_ellipsoid ? "semi_axes" : "upper"), at,
+             "lies outside the domain on axis " + std::to_string(a) + " ([" +
+                 fmt_double(item.lower[a]) + ", " + fmt_double(item.upper[a]) + "] against [" +
+                 fmt_double(c.domain.lower[a]) + ", " + fmt_double(c.domain.upper[a]) + "])");
+  }
+  if (!walls)
+    return;
+  if (item.sides.empty())
+    r.fail(entry.get("sides"), at + ".sides", "is empty: give the sides that get walls");
+  const auto* sides = entry.get("sides")->as_array();
+  for (std::size_t k = 0; k < item.sides.size(); ++k) {
+    const auto& side = item.sides[k];
+    const bool ok = side.size() == 2 && (side[1] == '-' || side[1] == '+') &&
+                    (side[0] == 'x' || side[0] == 'y' || (side[0] == 'z' && dim == 3));
+    if (!ok)
+      r.fail(sides->get(k), at + ".sides",
+             "\"" + side + "\" is not a side (x-, x+, y-, y+" + (dim == 3 ? ", z-, z+" : "") + ")");
+  }
+  for (const auto& side : item.sides) { // the layers must fit in the domain
+    const int axis = side[0] - 'x';
+    const double reach = item.layers * c.resolution.dx;
+    const double edge = side[1] == '-' ? item.lower[axis] - reach : item.upper[axis] + reach;
+    if (edge < c.domain.lower[axis] - 1e-12 * reach || edge > c.domain.upper[axis] + 1e-12 * reach)
+      r.fail(entry.get("sides"), at + ".sides",
+             "the " + std::to_string(item.layers) + " wall layers on " + side + " reach " +
+                 fmt_double(edge) + ", outside the domain [" + fmt_double(c.domain.lower[axis]) +
+                 ", " + fmt_double(c.domain.upper[axis]) +
+                 "]: widen the domain or use fewer layers");
+  }
+}
+
+void read_geometry(const toml::table& root, Reader r, Case& c) {
+  r.entry = true;
+  const auto* g = root["geometry"].as_array();
+  const int dim = c.header.dimension;
+  for (std::size_t i = 0; g && i < g->size(); ++i) {
+    const auto& entry = *g->get(i)->as_table();
+    const std::string at = "geometry[" + std::to_string(i) + "]";
+    GeometryItem item;
+    item.line = int(entry.source().begin.line);
+    std::vector<std::string> given;
+    r.read(entry, schema::bind(geometry_table(), item), at, dim, given);
+    if (!item.name.empty())
+      for (const auto& other : c.geometry)
+        if (other.name == item.name)
+          r.fail(entry.get("name"), at + ".name", "\"" + item.name + "\" is used twice");
+    check_geometry_keys(entry, r, at, item);
+    check_geometry_region(entry, r, at, item, c);
+    auto& shape = c.shape;
+    if (item.type == GeometryItem::Type::walls)
+      shape.has_walls = true;
+    else
+      (item.phase == kernels::Phase::fluid ? shape.has_fluid : shape.has_solid) = true;
+    shape.has_anchored_solid = shape.has_anchored_solid || item.anchored;
+    const GeometryItem as_written = item;
+    snap_to_lattice(item, i, dim, c.resolution.dx, c.notes);
+    for (int a = 0; a < dim; ++a) // both faces went to one lattice face
+      if (item.type != GeometryItem::Type::half_ellipsoid && !(item.upper[a] > item.lower[a]))
+        r.fail(entry.get("upper"), at,
+               "holds no lattice point (k + 1/2) dx on axis " + std::to_string(a) + " ([" +
+                   fmt_double(as_written.lower[a]) + ", " + fmt_double(as_written.upper[a]) +
+                   "] with dx = " + fmt_double(c.resolution.dx) + "): it would make no particles");
+    c.geometry.push_back(item);
+  }
+  if (!c.shape.has_fluid && !c.shape.has_solid)
+    throw CaseError(r.file() + ": geometry: no [[geometry]] box or half_ellipsoid of particles: "
+                               "nothing to simulate");
+}
+
+void read_probes(const toml::table& root, Reader r, Case& c) {
+  r.entry = true;
+  const auto* ps = root["probe"].as_array();
+  const int dim = c.header.dimension;
+  std::set<std::string> names;
+  for (std::size_t i = 0; ps && i < ps->size(); ++i) {
+    const auto& entry = *ps->get(i)->as_table();
+    const std::string at = "probe[" + std::to_string(i) + "]";
+    ProbeEntry p;
+    p.probe.name = "probe" + std::to_string(i);
+    p.probe.line = int(entry.source().begin.line);
+    std::vector<std::string> given;
+    r.read(entry, schema::bind(probe_table(), p), at, dim, given);
+    auto& probe = p.probe;
+    if (probe.name.empty() || probe.name.find_first_of("/\\ ") != std::string::npos ||
+        probe.name == "." || probe.name == "..")
+      r.fail(entry.get("name"), at + ".name", "must be a non-empty word (it names a file)");
+    if (!names.insert(probe.name).second)
+      r.fail(entry.get("name"), at + ".name", "\"" + probe.name + "\" is used twice");
+    const bool line = entry.get("from") || entry.get("to") || entry.get("count");
+    if (bool(entry.get("points")) == line)
+      r.fail(&entry, at, "give either points = [[x, y], ...] or from, to and count");
+    if (line) {
+      if (!entry.get("from") || !entry.get("to") || !entry.get("count"))
+        r.fail(&entry, at, "a line probe needs from, to and count");
+      for (std::int64_t k = 0; k < p.count; ++k) {
+        std::array<double, 3> x{};
+        for (int a = 0; a < 3; ++a)
+          x[a] = p.from[a] + (p.to[a] - p.from[a]) * double(k) / double(p.count - 1);
+        probe.points.push_back(x);
+      }
+    }
+    for (const auto& x : probe.points)
+      for (int a = 0; a < dim; ++a)
+        if (x[a] < c.domain.lower[a] || x[a] > c.domain.upper[a])
+          r.fail(entry.get(line ? "from" : "points"), at + (line ? ".from" : ".points"),
+                 "lies outside the domain on axis " + std::to_string(a));
+    c.probes.push_back(probe);
+  }
+}
+
+// "<quantity> < X" with a quantity this case's monitor has.
+void read_stop_rule(const toml::table& entry, const Reader& r, const std::string& at, RunPhase& ph,
+                    const Case& c) {
+  const auto quantities = monitor_quantity_names(c.modules);
+  std::istringstream in(ph.stop_when);
+  std::string quantity, op, rest;
+  double value = 0;
+  const bool parsed = bool(in >> quantity >> op >> value) && op == "<" && !(in >> rest);
+  std::vector<std::string> examples;
+  for (const auto& q : quantities)
+    examples.push_back("\"" + q + " < X\"");
+  if (!parsed || !(value > 0) || !std::isfinite(value)) {
+    std::string list;
+    for (std::size_t k = 0; k < examples.size(); ++k)
+      list += (k ? (k + 1 == examples.size() ? " or " : ", ") : "") + examples[k];
+    r.fail(entry.get("stop_when"), at + ".stop_when",
+           "\"" + ph.stop_when + "\" is not a stop rule; write " + list +
+               " (X > 0, in the monitor's units)");
+  }
+  if (std::find(quantities.begin(), quantities.end(), quantity) == quantities.end()) {
+    std::string owner; // a module the case does not run may have it
+    c.modules.for_each([&](const auto& m, bool) {
+      const auto q = std::remove_cvref_t<decltype(m)>::monitor_quantities();
+      if (owner.empty() && std::find(q.begin(), q.end(), quantity) != q.end())
+        owner = m.name;
+    });
+    r.fail(entry.get("stop_when"), at + ".stop_when",
+           owner.empty() ? "\"" + quantity + "\" is not a monitor quantity of this case (" +
+                               quoted_list(quantities) + ")"
+                         : quantity + " is a quantity of the " + owner +
+                               " module, which this case does not run");
+  }
+  ph.stop_quantity = quantity;
+  ph.stop_below = value;
+}
+
+void check_phase(const toml::table& entry, const Reader& r, const std::string& at, RunPhase& ph,
+                 const Case& c, bool last) {
+  if (!ph.stop_when.empty())
+    read_stop_rule(entry, r, at, ph, c);
+  if (entry.get("min_duration")) {
+    if (ph.stop_when.empty())
+      r.fail(entry.get("min_duration"), at + ".min_duration",
+             "holds back the stop rule, but this phase has no stop_when");
+    if (ph.duration > 0 && ph.min_duration >= ph.duration)
+      r.fail(entry.get("min_duration"), at + ".min_duration",
+             "must be shorter than the phase's duration, or the stop rule is never checked");
+  }
+  if (entry.get("stop_hold") && ph.stop_when.empty())
+    r.fail(entry.get("stop_hold"), at + ".stop_hold",
+           "is how long the stop rule must hold, but this phase has no stop_when");
+  if (!last && ph.duration == 0 && ph.stop_when.empty())
+    r.fail(&entry, at, "needs a duration or a stop_when, or the phases after it never start");
+  const auto* walls = entry.get("walls");
+  const auto* wv = entry.get("wall_velocity");
+  if (bool(walls) != bool(wv))
+    r.fail(walls ? walls : wv, at, "walls and wall_velocity go together");
+  if (walls) {
+    const auto it = std::find_if(c.geometry.begin(), c.geometry.end(),
+                                 [&](const GeometryItem& g) { return g.name == ph.walls; });
+    if (it == c.geometry.end() || it->type != GeometryItem::Type::walls)
+      r.fail(walls, at + ".walls",
+             "no [[geometry]] walls named \"" + ph.walls + "\" (give one a name = ...)");
+  }
+  const auto* flux = entry.get("flux");
+  const auto* relax = entry.get("flux_relaxation");
+  if (bool(flux) != bool(relax))
+    r.fail(flux ? flux : relax, at, "flux and flux_relaxation go together");
+  if (const auto* axis = entry.get("flux_axis"); axis && !flux)
+    r.fail(axis, at + ".flux_axis", "names the axis of a flux, but this phase has no flux");
+  if (!flux)
+    return;
+  const int dim = c.header.dimension;
+  const char axis = char('x' + ph.flux_axis);
+  if (ph.flux_axis >= dim)
+    r.fail(entry.get("flux_axis"), at + ".flux_axis",
+           "\"" + std::string(1, axis) + "\" is not an axis of this " + std::to_string(dim) +
+               "D case");
+  if (!c.domain.periodic[std::size_t(ph.flux_axis)])
+    r.fail(entry.get("flux_axis") ? entry.get("flux_axis") : flux, at + ".flux",
+           "a flux drive needs a periodic axis: domain.periodic is false along " +
+               std::string(1, axis));
+  if (!c.shape.has_fluid)
+    r.fail(flux, at + ".flux", "drives the fluid, but the case has none");
+}
+
+void read_phases(const toml::table& root, Reader r, Case& c) {
+  r.entry = true;
+  const auto* ps = root["phase"].as_array();
+  for (std::size_t i = 0; ps && i < ps->size(); ++i) {
+    const auto& entry = *ps->get(i)->as_table();
+    const std::string at = "phase[" + std::to_string(i) + "]";
+    RunPhase ph;
+    ph.line = int(entry.source().begin.line);
+    ph.name = "phase" + std::to_string(i);
+    std::vector<std::string> given;
+    r.read(entry, schema::bind(phase_table(), ph), at, c.header.dimension, given);
+    check_phase(entry, r, at, ph, c, i + 1 == ps->size());
+    c.phases.push_back(ph);
+  }
+}
+
+// The checks that look at several sections or at the geometry: the modules', then the run's.
+void check_case(const toml::table& root, const Reader& r, const Case& c) {
+  auto node_of = [&](const std::string& key) -> const toml::node* {
+    const auto dot = key.find('.');
+    if (dot == std::string::npos)
+      return nullptr;
+    return root[key.substr(0, dot)][key.substr(dot + 1)].node();
+  };
+  auto report = [&](const schema::Problem& p) {
+    if (const auto* n = node_of(p.key))
+      r.fail(n, p.key, p.message);
+    throw CaseError(r.file() + ": " + p.key + ": " + p.message);
+  };
+  if (c.forces.hydrostatic_split &&
+      (c.forces.gravity_magnitude(c.header.dimension) == 0 || !c.shape.has_fluid))
+    report({"forces.hydrostatic_split",
+            std::string("splits off the fluid's hydrostatic pressure, but the case has no ") +
+                (c.forces.gravity_magnitude(c.header.dimension) == 0 ? "gravity (forces.gravity)"
+                                                                     : "fluid")});
+  c.modules.for_each([&](const auto& m, bool) {
+    if constexpr (requires { m.check(c.shape); })
+      for (const auto& p : m.check(c.shape))
+        report(p);
+  });
+  const auto names = output_field_names(c.modules);
+  const auto* fields = root["output"]["fields"].as_array();
+  for (std::size_t k = 0; k < c.output.fields.size(); ++k)
+    if (std::find(names.begin(), names.end(), c.output.fields[k]) == names.end()) {
+      const std::string hint = nearest(c.output.fields[k], names);
+      r.fail(fields ? fields->get(k) : nullptr, "output.fields",
+             "unknown field \"" + c.output.fields[k] + "\"" +
+                 (hint.empty() ? std::string() : "; did you mean \"" + hint + "\"?") +
+                 " (this case has " + quoted_list(names) + ")");
+    }
+}
+
+// The particles the geometry makes (boxes, domes, wall layers; an estimate from their volumes),
+// times the bytes a particle holds (every field, plus the sort's copies), against the memory.
+void check_memory(const toml::table& root, const Reader& r, const Case& c) {
+  const int dim = c.header.dimension;
+  const double dx = c.resolution.dx;
+  double particles = 0;
+  for (const auto& g : c.geometry) {
+    double vol = 1, surface = 0;
+    for (int a = 0; a < dim; ++a)
+      vol *= g.upper[a] - g.lower[a];
+    if (g.type == GeometryItem::Type::half_ellipsoid)
+      vol *= dim == 2 ? std::acos(-1.0) / 4 : std::acos(-1.0) / 6; // of its bounding box
+    if (g.type == GeometryItem::Type::walls) {
+      for (int a = 0; a < dim; ++a)
+        surface += 2 * vol / (g.upper[a] - g.lower[a]);
+      vol = surface * g.layers * dx;
+    }
+    particles += vol / std::pow(dx, dim);
+  }
+  const bool single = c.header.precision == Precision::single_precision;
+  const double bytes_per_particle = (dim == 3 ? 80.0 : 50.0) * (single ? 4 : 8) * 1.5;
+  const double need = particles * bytes_per_particle;
+  const double have = double(sysconf(_SC_PHYS_PAGES)) * double(sysconf(_SC_PAGE_SIZE));
+  if (have > 0 && need > 0.8 * have) {
+    std::ostringstream m;
+    m.precision(3);
+    m << fmt_double(dx) << " m makes about " << particles << " particles, about "
+      << need / double(1ull << 30) << " GiB: more memory than the machine has ("
+      << have / double(1ull << 30) << " GiB; the run would need less than 80 % of it)";
+    r.fail(root["resolution"]["dx"].node(), "resolution.dx", m.str());
+  }
+}
+
+std::string vector_text(const std::array<double, 3>& a, int dim) {
+  std::ostringstream o;
+  o << "[";
+  for (int i = 0; i < dim; ++i)
+    o << (i ? ", " : "") << fmt_double(a[i]);
+  o << "]";
+  return o.str();
+}
+
+std::string entry_lines(const Case& c) {
+  std::ostringstream s;
+  const int dim = c.header.dimension;
+  auto v = [&](const std::array<double, 3>& a) { return vector_text(a, dim); };
+  static const char* type_names[] = {"box", "half_ellipsoid", "walls"};
+  for (std::size_t i = 0; i < c.geometry.size(); ++i) {
+    const auto& g = c.geometry[i];
+    const bool walls = g.type == GeometryItem::Type::walls;
+    s << "geometry[" << i << "] = " << (g.name.empty() ? "" : "\"" + g.name + "\" ")
+      << type_names[int(g.type)]
+      << (walls                              ? ""
+          : g.phase == kernels::Phase::fluid ? " of fluid"
+                                             : " of biofilm")
+      << (g.anchored ? " (anchored)" : "") << " from " << v(g.lower) << " to " << v(g.upper)
+      << " m";
+    if (walls) {
+      s << ", " << g.layers << " layers on";
+      for (const auto& side : g.sides)
+        s << " " << side;
+    }
+    s << ", velocity " << v(g.velocity) << " m/s\n";
+  }
+  for (std::size_t i = 0; i < c.phases.size(); ++i) {
+    const auto& p = c.phases[i];
+    s << "phase[" << i << "] = \"" << p.name << "\", duration " << fmt_double(p.duration) << " s"
+      << (p.stop_when.empty() ? "" : ", stop when " + p.stop_when)
+      << (p.stop_hold > 0 ? " for " + fmt_double(p.stop_hold) + " s" : "")
+      << (p.min_duration > 0 ? " after " + fmt_double(p.min_duration) + " s" : "");
+    if (!p.walls.empty())
+      s << ", walls \"" << p.walls << "\" at " << v(p.wall_velocity) << " m/s";
+    if (p.has_flux())
+      s << ", flux " << fmt_double(p.flux) << (dim == 2 ? " m^2/s" : " m^3/s") << " along "
+        << char('x' + p.flux_axis) << " relaxed over " << fmt_double(p.flux_relaxation) << " s";
+    s << "\n";
+  }
+  static const char* probe_names[] = {"velocity", "pressure", "density"};
+  for (std::size_t i = 0; i < c.probes.size(); ++i) {
+    const auto& p = c.probes[i];
+    s << "probe[" << i << "] = \"" << p.name << "\", " << p.points.size() << " point(s) from "
+      << v(p.points.front()) << " to " << v(p.points.back()) << " m, fields";
+    for (const auto f : p.fields)
+      s << " " << probe_names[int(f)];
+    s << ", every " << fmt_double(p.every) << " s\n";
+  }
+  return s.str();
+}
+
+std::string markdown_rows(const std::vector<BoundKey>& keys, int dim) {
+  std::ostringstream s;
+  s << "| key | type | default | meaning |\n|---|---|---|---|\n";
+  for (const auto& k : keys) {
+    const auto& info = *k.info;
+    std::string type;
+    switch (info.type) {
+    case Type::number:
+      type = "number";
+      break;
+    case Type::integer:
+      type = "integer";
+      break;
+    case Type::boolean:
+      type = "bool";
+      break;
+    case Type::text:
+      type = "string";
+      break;
+    case Type::choice:
+      type = "one of " + quoted_list(info.choices);
+      break;
+    case Type::vector:
+      type = "vector";
+      break;
+    case Type::flags:
+      type = "vector of bool";
+      break;
+    case Type::text_list:
+      type = info.choices.empty() ? "list of strings" : "list of " + quoted_list(info.choices);
+      break;
+    case Type::points:
+      type = "list of vectors";
+      break;
+    }
+    if ((info.type == Type::number || info.type == Type::integer) && info.range.bounded())
+      type += " " + info.range.text();
+    if (!info.unit.empty())
+      type += " [" + info.unit + "]";
+    std::string doc; // a '|' in a cell is escaped for Markdown
+    for (const char ch : info.doc)
+      doc += ch == '|' ? std::string("\\|") : std::string(1, ch);
+    s << "| `" << info.name << "` | " << type << " | ";
+    if (info.required)
+      s << "required";
+    else if (!info.default_doc.empty())
+      s << info.default_doc;
+    else
+      s << '`' << schema::format(info, k.get(), dim) << '`';
+    s << " | " << doc << " |\n";
+  }
+  return s.str();
+}
+
 } // namespace
 
-const std::vector<std::string>& schema_keys() {
-  static const std::vector<std::string> keys = [] {
-    std::vector<std::string> k;
-    for (const auto& [table, names] : schema())
-      for (const auto& n : names)
-        k.push_back(table + "." + n);
-    for (const auto& n : geometry_keys())
-      k.push_back("geometry." + n);
-    for (const auto& n : probe_keys())
-      k.push_back("probe." + n);
-    for (const auto& n : phase_keys())
-      k.push_back("phase." + n);
-    return k;
-  }();
+bool GeometryItem::contains(const std::array<double, 3>& x, int dim) const {
+  if (type == Type::box) {
+    for (int a = 0; a < dim; ++a)
+      if (x[a] < lower[a] || x[a] > upper[a])
+        return false;
+    return true;
+  }
+  if (type != Type::half_ellipsoid || x[std::size_t(axis)] < centre[std::size_t(axis)])
+    return false;
+  double r = 0;
+  for (int a = 0; a < dim; ++a) {
+    const double q = (x[a] - centre[a]) / semi_axes[a];
+    r += q * q;
+  }
+  return r <= 1.0;
+}
+
+std::vector<std::string> schema_keys() {
+  Case scratch;
+  std::vector<std::string> keys;
+  for (const auto& k : plain_keys(scratch))
+    keys.push_back(k.full_name());
+  GeometryItem g;
+  for (const auto& k : schema::bind(geometry_table(), g))
+    keys.push_back(k.full_name());
+  ProbeEntry p;
+  for (const auto& k : schema::bind(probe_table(), p))
+    keys.push_back(k.full_name());
+  RunPhase ph;
+  for (const auto& k : schema::bind(phase_table(), ph))
+    keys.push_back(k.full_name());
   return keys;
+}
+
+std::map<std::string, std::string> key_tables() {
+  Case scratch;
+  const auto keys = plain_keys(scratch);
+  std::map<std::string, std::string> out;
+  for (const auto& s : sections_of(keys))
+    out[s] = markdown_rows(section_keys(keys, s), 3);
+  GeometryItem g;
+  out["geometry"] = markdown_rows(schema::bind(geometry_table(), g), 3);
+  ProbeEntry p;
+  p.probe.name = "probe<i>";
+  out["probe"] = markdown_rows(schema::bind(probe_table(), p), 3);
+  RunPhase ph;
+  ph.name = "phase<i>";
+  out["phase"] = markdown_rows(schema::bind(phase_table(), ph), 3);
+  return out;
+}
+
+std::string with_key_tables(const std::string& doc) {
+  const auto tables = key_tables();
+  std::set<std::string> seen;
+  const std::string open = "<!-- keys: ", close = "<!-- /keys -->";
+  std::string out;
+  std::size_t at = 0;
+  for (std::size_t start; (start = doc.find(open, at)) != std::string::npos;) {
+    const std::size_t name_end = doc.find(" -->\n", start);
+    if (name_end == std::string::npos)
+      throw std::invalid_argument("a keys marker without ' -->' at its line's end");
+    const std::string section = doc.substr(start + open.size(), name_end - start - open.size());
+    const auto table = tables.find(section);
+    if (table == tables.end())
+      throw std::invalid_argument("keys marker for an unknown section '" + section + "'");
+    const std::size_t end = doc.find(close, name_end);
+    if (end == std::string::npos)
+      throw std::invalid_argument("keys marker for '" + section + "' is never closed");
+    seen.insert(section);
+    out += doc.substr(at, name_end + 5 - at) + table->second;
+    at = end;
+  }
+  out += doc.substr(at);
+  for (const auto& [section, table] : tables)
+    if (!seen.count(section))
+      throw std::invalid_argument("no keys marker for the section '" + section + "'");
+  return out;
 }
 
 const std::vector<std::string>& probe_field_names() {
@@ -277,11 +1135,25 @@ const std::vector<std::string>& probe_field_names() {
   return f;
 }
 
-const std::vector<std::string>& output_field_names() {
-  static const std::vector<std::string> f{"position", "velocity", "acceleration",
-                                          "mass",     "density",  "pressure",
-                                          "phase",    "id",       "deviatoric_stress"};
+std::vector<std::string> output_field_names(const physics::Modules& modules) {
+  std::vector<std::string> f{"position", "velocity", "acceleration", "mass",
+                             "density",  "pressure", "phase",        "id"};
+  modules.for_each([&](const auto& m, bool on) {
+    if (on)
+      for (const auto& name : std::remove_cvref_t<decltype(m)>::snapshot_fields())
+        f.push_back(name);
+  });
   return f;
+}
+
+std::vector<std::string> monitor_quantity_names(const physics::Modules& modules) {
+  std::vector<std::string> q{"kinetic_energy", "max_speed"};
+  modules.for_each([&](const auto& m, bool on) {
+    if (on)
+      for (const auto& name : std::remove_cvref_t<decltype(m)>::monitor_quantities())
+        q.push_back(name);
+  });
+  return q;
 }
 
 Case parse_case(const std::string& text, const std::string& file,
@@ -300,644 +1172,33 @@ Case parse_case(const std::string& text, const std::string& file,
   const Reader r(file);
   Case c;
   c.source = file;
-
-  // unknown tables and keys first: a typo must not fall back to a default silently
-  std::vector<std::string> tables;
-  for (const auto& [t, _] : schema())
-    tables.push_back(t);
-  tables.push_back("geometry");
-  tables.push_back("probe");
-  tables.push_back("phase");
-  for (auto&& [k, v] : root) {
-    const std::string table(k.str());
-    if (table == "geometry" || table == "probe" || table == "phase") {
-      if (!v.is_array_of_tables())
-        r.fail(&v, table, "expected [[" + table + "]] entries");
-      continue;
-    }
-    const auto it = schema().find(table);
-    if (it == schema().end()) {
-      const std::string hint = nearest(table, tables);
-      r.fail(&v, table,
-             "unknown table" + (hint.empty() ? std::string() : "; did you mean [" + hint + "]?"));
-    }
-    if (!v.is_table())
-      r.fail(&v, table, "expected a table [" + table + "]");
-    for (auto&& [name, value] : *v.as_table()) {
-      const std::string n(name.str());
-      if (std::find(it->second.begin(), it->second.end(), n) == it->second.end()) {
-        const std::string hint = nearest(n, it->second);
-        r.fail(&value, table + "." + n,
-               "unknown key" +
-                   (hint.empty() ? std::string() : "; did you mean '" + table + "." + hint + "'?"));
-      }
-    }
-  }
-
-  auto get = [&](const std::string& table, const std::string& key) -> const toml::node* {
-    const auto* t = root[table].as_table();
-    return t ? t->get(key) : nullptr;
+  auto& shape = c.shape;
+  read_plain_tables(root, r, c, shape.given);
+  // missing values last, so that what is given is checked first; but the domain and dx now,
+  // since the geometry needs them
+  auto check_required = [&](bool geometry) {
+    for (const auto& k : plain_keys(c))
+      if (k.info->required && !shape.gave(k.full_name()) &&
+          geometry == (k.section == "domain" || k.section == "resolution"))
+        r.missing(nullptr, k.full_name(), *k.info);
   };
-  auto num = [&](const std::string& table, const std::string& key, double& out) {
-    if (const auto* n = get(table, key))
-      out = r.number(*n, table + "." + key);
-  };
-  auto str = [&](const std::string& table, const std::string& key, std::string& out) {
-    if (const auto* n = get(table, key))
-      out = r.string(*n, table + "." + key);
-  };
-  auto where = [&](const std::string& table, const std::string& key) { return get(table, key); };
-  auto one_of = [&](const std::string& table, const std::string& key, const std::string& value,
-                    const std::vector<std::string>& allowed) {
-    if (std::find(allowed.begin(), allowed.end(), value) == allowed.end()) {
-      std::string list;
-      for (const auto& a : allowed)
-        list += (list.empty() ? "" : ", ") + ("\"" + a + "\"");
-      r.fail(where(table, key), table + "." + key, "\"" + value + "\" is not one of " + list);
-    }
-  };
-
-  // [case]
-  str("case", "name", c.name);
-  if (const auto* n = get("case", "dimension")) {
-    const auto d = r.integer(*n, "case.dimension");
-    if (d != 2 && d != 3)
-      r.fail(n, "case.dimension", "must be 2 or 3, got " + std::to_string(d));
-    c.dimension = int(d);
-  }
-  str("case", "precision", c.precision);
-  one_of("case", "precision", c.precision, {"double", "float"});
-  const int dim = c.dimension;
-  auto vec = [&](const std::string& table, const std::string& key, std::array<double, 3>& out,
-                 bool required) {
-    const auto* n = get(table, key);
-    if (!n) {
-      if (required)
-        r.fail_missing(table + "." + key, "required (" + std::to_string(dim) + " numbers)");
-      return;
-    }
-    r.array(*n, table + "." + key, std::size_t(dim),
-            [&](const toml::node& e, std::size_t i) { out[i] = r.number(e, table + "." + key); });
-  };
-
-  // [domain]
-  vec("domain", "lower", c.domain_lower, true);
-  vec("domain", "upper", c.domain_upper, true);
-  for (int a = 0; a < dim; ++a)
-    if (!(c.domain_upper[a] > c.domain_lower[a]))
-      r.fail(get("domain", "upper"), "domain.upper",
-             "must exceed domain.lower on every axis (axis " + std::to_string(a) + ")");
-  if (const auto* n = get("domain", "periodic"))
-    r.array(*n, "domain.periodic", std::size_t(dim), [&](const toml::node& e, std::size_t i) {
-      c.periodic[i] = r.boolean(e, "domain.periodic");
-    });
-
-  // [resolution]
-  if (!get("resolution", "dx"))
-    r.fail_missing("resolution.dx", "required (particle spacing in m)");
-  num("resolution", "dx", c.dx);
-  if (!(c.dx > 0) || !std::isfinite(c.dx))
-    r.fail(get("resolution", "dx"), "resolution.dx", "must be > 0, got " + fmt_double(c.dx));
-  // a periodic axis maps the lattice onto itself only if its length is whole spacings
-  // (docs/case-file.md, "The lattice"); else the particles meet across it off one spacing
-  for (int a = 0; a < dim; ++a) {
-    const double spacings = (c.domain_upper[a] - c.domain_lower[a]) / c.dx;
-    if (c.periodic[a] && std::abs(spacings - std::round(spacings)) > 1e-6)
-      r.fail(get("resolution", "dx"), "resolution.dx",
-             "the periodic domain is " + fmt_double(spacings) + " spacings long on axis " +
-                 std::to_string(a) +
-                 ": a periodic axis needs a whole number, or the particles meet across it " +
-                 "at other than dx");
-  }
-  num("resolution", "h_over_dx", c.h_over_dx);
-  if (!(c.h_over_dx >= 1 && c.h_over_dx <= 3))
-    r.fail(get("resolution", "h_over_dx"), "resolution.h_over_dx",
-           "must lie in [1, 3] (MODEL.md sec. 2), got " + fmt_double(c.h_over_dx));
-  str("resolution", "kernel", c.kernel);
-  one_of("resolution", "kernel", c.kernel, {"cubic_spline", "wendland_c2"});
-
-  // [fluid]
-  num("fluid", "density", c.fluid_density);
-  if (!(c.fluid_density > 0))
-    r.fail(get("fluid", "density"), "fluid.density",
-           "must be > 0 kg/m^3, got " + fmt_double(c.fluid_density));
-  num("fluid", "viscosity", c.fluid_viscosity);
-  if (!(c.fluid_viscosity >= 0) || !std::isfinite(c.fluid_viscosity))
-    r.fail(get("fluid", "viscosity"), "fluid.viscosity",
-           "must be >= 0 Pa s (dynamic viscosity), got " + fmt_double(c.fluid_viscosity));
-  num("fluid", "sound_speed", c.sound_speed);
-  num("fluid", "max_speed", c.max_speed);
-  num("fluid", "depth", c.depth);
-  if (c.sound_speed < 0)
-    r.fail(get("fluid", "sound_speed"), "fluid.sound_speed",
-           "must be > 0 m/s, or 0 to derive it from fluid.max_speed and fluid.depth");
-  if (c.max_speed < 0 || c.depth < 0)
-    r.fail(get("fluid", c.max_speed < 0 ? "max_speed" : "depth"), "fluid",
-           "max_speed and depth must be >= 0");
-  str("fluid", "viscous_form", c.viscous_form);
-  one_of("fluid", "viscous_form", c.viscous_form, {"morris", "stress"});
-  str("fluid", "initial_pressure", c.initial_pressure);
-  one_of("fluid", "initial_pressure", c.initial_pressure, {"zero", "hydrostatic"});
-
-  // [forces]
-  vec("forces", "gravity", c.gravity, false);
-  vec("forces", "body_force", c.body_force, false);
-  num("forces", "ramp_time", c.ramp_time);
-  if (c.ramp_time < 0)
-    r.fail(get("forces", "ramp_time"), "forces.ramp_time", "must be >= 0 s");
-  num("forces", "damping", c.damping);
-  if (!(c.damping >= 0))
-    r.fail(get("forces", "damping"), "forces.damping", "must be >= 0 [1/s]");
-  if (const auto* n = get("forces", "hydrostatic_split"))
-    c.hydrostatic_split = r.boolean(*n, "forces.hydrostatic_split");
-  // [[geometry]]
-  if (const auto* g = root["geometry"].as_array()) {
-    for (std::size_t i = 0; i < g->size(); ++i) {
-      const auto& entry = *g->get(i)->as_table();
-      const std::string at = "geometry[" + std::to_string(i) + "]";
-      GeometryItem item;
-      item.line = int(entry.source().begin.line);
-      r.known_keys(entry, geometry_keys(), at);
-      auto field = [&](const char* key) { return entry.get(key); };
-      if (field("name")) {
-        item.name = r.string(*field("name"), at + ".name");
-        for (const auto& other : c.geometry)
-          if (other.name == item.name)
-            r.fail(field("name"), at + ".name", "\"" + item.name + "\" is used twice");
-      }
-      if (!field("type"))
-        r.fail(&entry, at + ".type", "required (\"box\", \"half_ellipsoid\" or \"walls\")");
-      item.type = r.string(*field("type"), at + ".type");
-      if (item.type != "box" && item.type != "walls" && item.type != "half_ellipsoid")
-        r.fail(field("type"), at + ".type",
-               "\"" + item.type + "\" is not \"box\", \"half_ellipsoid\" or \"walls\"");
-      auto gvec = [&](const char* key, std::array<double, 3>& out, bool required) {
-        const auto* n = field(key);
-        if (!n) {
-          if (required)
-            r.fail(&entry, at + "." + key, "required");
-          return;
-        }
-        r.array(*n, at + "." + key, std::size_t(dim),
-                [&](const toml::node& e, std::size_t j) { out[j] = r.number(e, at + "." + key); });
-      };
-      auto refuse_keys = [&](std::initializer_list<const char*> keys, const std::string& why) {
-        for (const char* k : keys)
-          if (field(k))
-            r.fail(field(k), at + "." + k, why);
-      };
-      gvec("velocity", item.velocity, false);
-      if (item.type == "half_ellipsoid") {
-        refuse_keys({"lower", "upper", "layers", "sides"},
-                    "a half_ellipsoid is given by centre, semi_axes and axis");
-        gvec("centre", item.centre, true);
-        gvec("semi_axes", item.semi_axes, true);
-        std::string axis = "y";
-        if (field("axis"))
-          axis = r.string(*field("axis"), at + ".axis");
-        if (axis.size() != 1 || axis[0] < 'x' || axis[0] >= char('x' + dim))
-          r.fail(field("axis"), at + ".axis", "\"" + axis + "\" is not an axis of this case");
-        item.axis = axis[0] - 'x';
-        for (int a = 0; a < dim; ++a) {
-          if (!(item.semi_axes[a] > 0))
-            r.fail(field("semi_axes"), at + ".semi_axes", "must be > 0 on every axis");
-          item.lower[a] = item.centre[a] - (a == item.axis ? 0 : item.semi_axes[a]);
-          item.upper[a] = item.centre[a] + item.semi_axes[a];
-        }
-      } else {
-        refuse_keys({"centre", "semi_axes", "axis"}, "belongs to a half_ellipsoid");
-        gvec("lower", item.lower, true);
-        gvec("upper", item.upper, true);
-      }
-      for (int a = 0; a < dim; ++a) {
-        if (!(item.upper[a] > item.lower[a]))
-          r.fail(field("upper"), at + ".upper", "must exceed lower on every axis");
-        const double margin = item.type == "walls" ? 0 : 1e-12;
-        if (item.lower[a] < c.domain_lower[a] - margin ||
-            item.upper[a] > c.domain_upper[a] + margin)
-          r.fail(field(item.type == "half_ellipsoid" ? "semi_axes" : "upper"), at,
-                 "lies outside the domain on axis " + std::to_string(a) + " ([" +
-                     fmt_double(item.lower[a]) + ", " + fmt_double(item.upper[a]) + "] against [" +
-                     fmt_double(c.domain_lower[a]) + ", " + fmt_double(c.domain_upper[a]) + "])");
-      }
-      if (item.type != "walls") {
-        item.phase = "fluid";
-        if (field("phase"))
-          item.phase = r.string(*field("phase"), at + ".phase");
-        if (item.phase != "fluid" && item.phase != "biofilm")
-          r.fail(field("phase"), at + ".phase",
-                 "\"" + item.phase + "\" is not \"fluid\" or \"biofilm\"");
-        if (field("anchored")) {
-          item.anchored = r.boolean(*field("anchored"), at + ".anchored");
-          if (item.anchored && item.phase != "biofilm")
-            r.fail(field("anchored"), at + ".anchored", "only biofilm particles can be anchored");
-        }
-        refuse_keys({"layers", "sides"}, "layers and sides belong to walls");
-        (item.phase == "fluid" ? c.has_fluid : c.has_solid) = true;
-      } else {
-        refuse_keys({"phase", "anchored"}, "walls have no phase and are always fixed in place");
-        if (field("layers")) {
-          const auto l = r.integer(*field("layers"), at + ".layers");
-          if (l < 1 || l > 10)
-            r.fail(field("layers"), at + ".layers",
-                   "must lie in [1, 10], got " + std::to_string(l));
-          item.layers = int(l);
-        }
-        if (!field("sides"))
-          r.fail(&entry, at + ".sides", "required, e.g. [\"x-\", \"x+\", \"y-\"]");
-        r.array(*field("sides"), at + ".sides", 0, [&](const toml::node& e, std::size_t) {
-          const std::string side = r.string(e, at + ".sides");
-          const bool ok = side.size() == 2 && (side[1] == '-' || side[1] == '+') &&
-                          (side[0] == 'x' || side[0] == 'y' || (side[0] == 'z' && dim == 3));
-          if (!ok)
-            r.fail(&e, at + ".sides",
-                   "\"" + side + "\" is not a side (x-, x+, y-, y+" + (dim == 3 ? ", z-, z+" : "") +
-                       ")");
-          item.sides.push_back(side);
-        });
-        for (const auto& side : item.sides) { // the layers must fit in the domain
-          const int axis = side[0] - 'x';
-          const double reach = item.layers * c.dx;
-          const double edge = side[1] == '-' ? item.lower[axis] - reach : item.upper[axis] + reach;
-          if (edge < c.domain_lower[axis] - 1e-12 * reach ||
-              edge > c.domain_upper[axis] + 1e-12 * reach)
-            r.fail(field("sides"), at + ".sides",
-                   "the " + std::to_string(item.layers) + " wall layers on " + side + " reach " +
-                       fmt_double(edge) + ", outside the domain [" +
-                       fmt_double(c.domain_lower[axis]) + ", " + fmt_double(c.domain_upper[axis]) +
-                       "]: widen the domain or use fewer layers");
-        }
-      }
-      const GeometryItem as_written = item;
-      snap_to_lattice(item, i, dim, c.dx, c.notes);
-      for (int a = 0; a < dim; ++a) // both faces went to one lattice face
-        if (item.type != "half_ellipsoid" && !(item.upper[a] > item.lower[a]))
-          r.fail(field("upper"), at,
-                 "holds no lattice point (k + 1/2) dx on axis " + std::to_string(a) + " ([" +
-                     fmt_double(as_written.lower[a]) + ", " + fmt_double(as_written.upper[a]) +
-                     "] with dx = " + fmt_double(c.dx) + "): it would make no particles");
-      c.geometry.push_back(item);
-    }
-  }
-  if (!c.has_fluid && !c.has_solid)
-    r.fail_missing("geometry", "no [[geometry]] box or half_ellipsoid of particles: nothing to "
-                               "simulate");
-  if (c.has_fluid && c.sound_speed == 0) {
-    double g = 0;
-    for (int a = 0; a < dim; ++a)
-      g += c.gravity[a] * c.gravity[a];
-    if (c.max_speed == 0 && (c.depth == 0 || g == 0))
-      r.fail_missing("fluid.sound_speed",
-                     "not given, and fluid.max_speed or fluid.depth with gravity is needed to "
-                     "derive it (c0 = max(10 U, 10 sqrt(g H)), MODEL.md sec. 6)");
-  }
-  if (c.hydrostatic_split) {
-    double g = 0;
-    for (int a = 0; a < dim; ++a)
-      g += c.gravity[a] * c.gravity[a];
-    if (g == 0 || !c.has_fluid)
-      r.fail(get("forces", "hydrostatic_split"), "forces.hydrostatic_split",
-             std::string("splits off the fluid's hydrostatic pressure, but the case has no ") +
-                 (g == 0 ? "gravity (forces.gravity)" : "fluid"));
-  }
-
-  // [solid]
-  num("solid", "density", c.solid_density);
-  if (!(c.solid_density > 0))
-    r.fail(get("solid", "density"), "solid.density", "must be > 0 kg/m^3");
-  num("solid", "youngs_modulus", c.youngs_modulus);
-  num("solid", "shear_modulus", c.shear_modulus);
-  num("solid", "poisson_ratio", c.poisson_ratio);
-  num("solid", "max_poisson_ratio", c.max_poisson_ratio);
-  if (!(c.poisson_ratio > -1 && c.poisson_ratio <= 0.5))
-    r.fail(get("solid", "poisson_ratio"), "solid.poisson_ratio", "must lie in (-1, 0.5]");
-  if (!(c.max_poisson_ratio > 0 && c.max_poisson_ratio < 0.5))
-    r.fail(get("solid", "max_poisson_ratio"), "solid.max_poisson_ratio", "must lie in (0, 0.5)");
-  if (get("solid", "youngs_modulus") && get("solid", "shear_modulus"))
-    r.fail(get("solid", "shear_modulus"), "solid.shear_modulus",
-           "give the Young modulus or the shear modulus, not both");
-  if (c.youngs_modulus < 0 || c.shear_modulus < 0)
-    r.fail(get("solid", c.youngs_modulus < 0 ? "youngs_modulus" : "shear_modulus"), "solid",
-           "moduli must be > 0 Pa");
-  if (c.shear_modulus > 0)
-    c.youngs_modulus = 2 * c.shear_modulus * (1 + c.poisson_ratio);
-  else
-    c.shear_modulus = c.youngs_modulus / (2 * (1 + c.poisson_ratio));
-  if (c.has_solid && !(c.youngs_modulus > 0))
-    r.fail_missing("solid.youngs_modulus",
-                   "the case has biofilm particles: give solid.youngs_modulus or "
-                   "solid.shear_modulus [Pa]");
-  str("solid", "plane", c.plane);
-  one_of("solid", "plane", c.plane, {"plane_strain", "plane_stress"});
-  num("solid", "alpha", c.av_alpha);
-  num("solid", "beta", c.av_beta);
-  if (c.av_alpha < 0 || c.av_beta < 0)
-    r.fail(get("solid", c.av_alpha < 0 ? "alpha" : "beta"), "solid", "alpha and beta must be >= 0");
-  if (const auto* n = get("solid", "artificial_stress"))
-    c.artificial_stress = r.boolean(*n, "solid.artificial_stress");
-  if (const auto* n = get("solid", "correct_gradient"))
-    c.correct_gradient = r.boolean(*n, "solid.correct_gradient");
-  str("solid", "reference_pressure", c.reference_pressure);
-  one_of("solid", "reference_pressure", c.reference_pressure, {"hydrostatic", "none"});
-  str("solid", "interface_divergence", c.interface_divergence);
-  one_of("solid", "interface_divergence", c.interface_divergence, {"plain", "corrected"});
-  if (c.interface_divergence == "corrected" && c.reference_pressure != "none")
-    r.fail(get("solid", "interface_divergence"), "solid.interface_divergence",
-           "\"corrected\" needs solid.reference_pressure = \"none\": a reference pressure "
-           "already carries the fluid's pressure in the solid's stress, and the corrected "
-           "divergence would count that traction a second time (docs/fsi.md)");
-  if (const auto* n = get("solid", "viscous_coupling"))
-    c.viscous_coupling = r.boolean(*n, "solid.viscous_coupling");
-  if (const auto* n = get("solid", "interface_acceleration"))
-    c.interface_acceleration = r.boolean(*n, "solid.interface_acceleration");
-  if (const auto* n = get("solid", "sub_cycle")) {
-    c.sub_cycle_solid = r.boolean(*n, "solid.sub_cycle");
-    if (c.sub_cycle_solid && !(c.has_fluid && c.has_solid))
-      r.fail(n, "solid.sub_cycle",
-             "sub-cycles the solid within the fluid's step, so it needs both a fluid and a "
-             "biofilm in the geometry; this case has " +
-                 std::string(c.has_fluid ? "no biofilm" : "no fluid"));
-  }
-  num("solid", "stress_epsilon", c.stress_epsilon);
-  if (c.stress_epsilon < 0)
-    r.fail(get("solid", "stress_epsilon"), "solid.stress_epsilon", "must be >= 0");
-  str("solid", "formulation", c.formulation);
-  one_of("solid", "formulation", c.formulation, {"updated_lagrangian", "total_lagrangian"});
-  num("solid", "hourglass", c.hourglass);
-  if (!(c.hourglass >= 0))
-    r.fail(get("solid", "hourglass"), "solid.hourglass", "must be >= 0");
-  if (const auto* n = get("solid", "h_over_dx")) {
-    c.solid_h_over_dx = r.number(*n, "solid.h_over_dx");
-    if (!(c.solid_h_over_dx >= 1 && c.solid_h_over_dx <= 3))
-      r.fail(n, "solid.h_over_dx",
-             "must lie in [1, 3] (MODEL.md sec. 2), got " + fmt_double(c.solid_h_over_dx));
-    else if (c.formulation != "total_lagrangian")
-      r.fail(n, "solid.h_over_dx",
-             "only the total-Lagrangian solid takes its own smoothing length (set "
-             "solid.formulation = \"total_lagrangian\"): the updated-Lagrangian one sums over "
-             "the cell list at resolution.h_over_dx");
-  }
-  if (const auto* n = get("solid", "stress_exponent")) {
-    const auto e = r.integer(*n, "solid.stress_exponent");
-    if (e < 1 || e > 12)
-      r.fail(n, "solid.stress_exponent", "must lie in [1, 12]");
-    c.stress_exponent = int(e);
-  }
-
-  // [[probe]]
-  if (const auto* ps = root["probe"].as_array()) {
-    std::set<std::string> names;
-    for (std::size_t i = 0; i < ps->size(); ++i) {
-      const auto& entry = *ps->get(i)->as_table();
-      const std::string at = "probe[" + std::to_string(i) + "]";
-      r.known_keys(entry, probe_keys(), at);
-      Probe p;
-      p.line = int(entry.source().begin.line);
-      p.name = "probe" + std::to_string(i);
-      if (const auto* n = entry.get("name"))
-        p.name = r.string(*n, at + ".name");
-      if (p.name.empty() || p.name.find_first_of("/\\ ") != std::string::npos)
-        r.fail(entry.get("name"), at + ".name", "must be a non-empty word (it names a file)");
-      if (!names.insert(p.name).second)
-        r.fail(entry.get("name"), at + ".name", "\"" + p.name + "\" is used twice");
-      auto point = [&](const toml::node& n, const std::string& key) {
-        std::array<double, 3> x{};
-        r.array(n, key, std::size_t(dim),
-                [&](const toml::node& e, std::size_t j) { x[j] = r.number(e, key); });
-        for (int a = 0; a < dim; ++a)
-          if (x[a] < c.domain_lower[a] || x[a] > c.domain_upper[a])
-            r.fail(&n, key, "lies outside the domain on axis " + std::to_string(a));
-        return x;
-      };
-      const auto* pts = entry.get("points");
-      const auto* from = entry.get("from");
-      if (bool(pts) == bool(from))
-        r.fail(&entry, at, "give either points = [[x, y], ...] or from, to and count");
-      if (pts) {
-        r.array(*pts, at + ".points", 0, [&](const toml::node& e, std::size_t) {
-          p.points.push_back(point(e, at + ".points"));
-        });
-        if (p.points.empty())
-          r.fail(pts, at + ".points", "is empty");
-      } else {
-        const auto* to = entry.get("to");
-        const auto* count = entry.get("count");
-        if (!to || !count)
-          r.fail(&entry, at, "a line probe needs from, to and count");
-        const auto a0 = point(*from, at + ".from"), a1 = point(*to, at + ".to");
-        const auto m = r.integer(*count, at + ".count");
-        if (m < 2 || m > 100000)
-          r.fail(count, at + ".count", "must lie in [2, 100000], got " + std::to_string(m));
-        for (std::int64_t k = 0; k < m; ++k) {
-          std::array<double, 3> x{};
-          for (int a = 0; a < 3; ++a)
-            x[a] = a0[a] + (a1[a] - a0[a]) * double(k) / double(m - 1);
-          p.points.push_back(x);
-        }
-      }
-      if (const auto* f = entry.get("fields")) {
-        p.fields.clear();
-        r.array(*f, at + ".fields", 0, [&](const toml::node& e, std::size_t) {
-          const std::string name = r.string(e, at + ".fields");
-          if (std::find(probe_field_names().begin(), probe_field_names().end(), name) ==
-              probe_field_names().end()) {
-            const std::string hint = nearest(name, probe_field_names());
-            r.fail(&e, at + ".fields",
-                   "unknown probe field \"" + name + "\"" +
-                       (hint.empty() ? std::string() : "; did you mean \"" + hint + "\"?"));
-          }
-          p.fields.push_back(name);
-        });
-      }
-      if (const auto* e = entry.get("every")) {
-        p.every = r.number(*e, at + ".every");
-        if (p.every < 0)
-          r.fail(e, at + ".every", "must be >= 0 s");
-      }
-      c.probes.push_back(p);
-    }
-  }
-
-  // [[phase]]
-  if (const auto* ps = root["phase"].as_array()) {
-    for (std::size_t i = 0; i < ps->size(); ++i) {
-      const auto& entry = *ps->get(i)->as_table();
-      const std::string at = "phase[" + std::to_string(i) + "]";
-      r.known_keys(entry, phase_keys(), at);
-      RunPhase ph;
-      ph.line = int(entry.source().begin.line);
-      ph.name = "phase" + std::to_string(i);
-      if (const auto* n = entry.get("name"))
-        ph.name = r.string(*n, at + ".name");
-      if (const auto* d = entry.get("duration")) {
-        ph.duration = r.number(*d, at + ".duration");
-        if (!(ph.duration > 0))
-          r.fail(d, at + ".duration", "must be > 0 s");
-      }
-      if (const auto* w = entry.get("stop_when")) {
-        ph.stop_when = r.string(*w, at + ".stop_when");
-        std::istringstream in(ph.stop_when);
-        std::string quantity, op;
-        double value = 0;
-        if (!(in >> quantity >> op >> value) || op != "<" ||
-            (quantity != "kinetic_energy" && quantity != "max_speed" &&
-             quantity != "biofilm_max_speed" && quantity != "tip_speed") ||
-            !(value > 0))
-          r.fail(w, at + ".stop_when",
-                 "\"" + ph.stop_when +
-                     "\" is not a stop rule; write \"kinetic_energy < 1e-6\", "
-                     "\"max_speed < 1e-4\", \"biofilm_max_speed < 1e-6\" or \"tip_speed < "
-                     "1e-6\" (a positive value, in the monitor's units)");
-        if ((quantity == "biofilm_max_speed" || quantity == "tip_speed") && !c.has_solid)
-          r.fail(w, at + ".stop_when", quantity + " is the biofilm's, but the case has none");
-        ph.stop_quantity = quantity;
-        ph.stop_below = value;
-      }
-      if (const auto* m = entry.get("min_duration")) {
-        ph.min_duration = r.number(*m, at + ".min_duration");
-        if (ph.stop_when.empty())
-          r.fail(m, at + ".min_duration",
-                 "holds back the stop rule, but this phase has no stop_when");
-        if (!(ph.min_duration >= 0))
-          r.fail(m, at + ".min_duration", "must be >= 0 s");
-        if (ph.duration > 0 && ph.min_duration >= ph.duration)
-          r.fail(m, at + ".min_duration",
-                 "must be shorter than the phase's duration, or the stop rule is never checked");
-      }
-      if (const auto* hold = entry.get("stop_hold")) {
-        ph.stop_hold = r.number(*hold, at + ".stop_hold");
-        if (ph.stop_when.empty())
-          r.fail(hold, at + ".stop_hold",
-                 "is how long the stop rule must hold, but this phase has "
-                 "no stop_when");
-        if (!(ph.stop_hold >= 0) || !std::isfinite(ph.stop_hold))
-          r.fail(hold, at + ".stop_hold", "must be >= 0 s");
-      }
-      if (i + 1 < ps->size() && ph.duration == 0 && ph.stop_when.empty())
-        r.fail(&entry, at, "needs a duration or a stop_when, or the phases after it never start");
-      const auto* walls = entry.get("walls");
-      const auto* wv = entry.get("wall_velocity");
-      if (bool(walls) != bool(wv))
-        r.fail(walls ? walls : wv, at, "walls and wall_velocity go together");
-      if (walls) {
-        ph.walls = r.string(*walls, at + ".walls");
-        const auto it = std::find_if(c.geometry.begin(), c.geometry.end(),
-                                     [&](const GeometryItem& g) { return g.name == ph.walls; });
-        if (it == c.geometry.end() || it->type != "walls")
-          r.fail(walls, at + ".walls",
-                 "no [[geometry]] walls named \"" + ph.walls + "\" (give one a name = ...)");
-        r.array(*wv, at + ".wall_velocity", std::size_t(dim),
-                [&](const toml::node& e, std::size_t j) {
-                  ph.wall_velocity[j] = r.number(e, at + ".wall_velocity");
-                });
-      }
-      const auto* flux = entry.get("flux");
-      const auto* relax = entry.get("flux_relaxation");
-      if (bool(flux) != bool(relax))
-        r.fail(flux ? flux : relax, at, "flux and flux_relaxation go together");
-      if (const auto* axis = entry.get("flux_axis"); axis && !flux)
-        r.fail(axis, at + ".flux_axis", "names the axis of a flux, but this phase has no flux");
-      if (flux) {
-        ph.flux = r.number(*flux, at + ".flux");
-        if (!std::isfinite(ph.flux))
-          r.fail(flux, at + ".flux", "must be finite");
-        ph.flux_relaxation = r.number(*relax, at + ".flux_relaxation");
-        if (!(ph.flux_relaxation > 0) || !std::isfinite(ph.flux_relaxation))
-          r.fail(relax, at + ".flux_relaxation", "must be > 0 s");
-        std::string axis = "x";
-        if (const auto* a = entry.get("flux_axis"))
-          axis = r.string(*a, at + ".flux_axis");
-        const std::string axes = std::string("xyz").substr(0, std::size_t(dim));
-        const auto k = axes.find(axis);
-        if (axis.size() != 1 || k == std::string::npos)
-          r.fail(entry.get("flux_axis"), at + ".flux_axis",
-                 "\"" + axis + "\" is not an axis of this " + std::to_string(dim) + "D case");
-        ph.flux_axis = int(k);
-        if (!c.periodic[k])
-          r.fail(entry.get("flux_axis") ? entry.get("flux_axis") : flux, at + ".flux",
-                 "a flux drive needs a periodic axis: domain.periodic is false along " + axis);
-        if (!c.has_fluid)
-          r.fail(flux, at + ".flux", "drives the fluid, but the case has none");
-      }
-      c.phases.push_back(ph);
-    }
-  }
-
-  // [run]
-  if (!get("run", "end_time"))
-    r.fail_missing("run.end_time", "required (simulated time in s)");
-  num("run", "end_time", c.end_time);
-  if (!(c.end_time > 0))
-    r.fail(get("run", "end_time"), "run.end_time", "must be > 0 s");
-  num("run", "time_step_safety", c.time_step_safety);
-  if (!(c.time_step_safety > 0 && c.time_step_safety <= 1))
-    r.fail(get("run", "time_step_safety"), "run.time_step_safety", "must lie in (0, 1]");
-  num("run", "skin", c.skin);
-  if (!(c.skin >= 0 && c.skin <= 1))
-    r.fail(get("run", "skin"), "run.skin", "must lie in [0, 1] (a fraction of dx)");
-  if (const auto* n = get("run", "max_steps")) {
-    const auto m = r.integer(*n, "run.max_steps");
-    if (m < 0)
-      r.fail(n, "run.max_steps", "must be >= 0");
-    c.max_steps = std::uint64_t(m);
-  }
-
-  // [output]
-  str("output", "directory", c.output_directory);
-  num("output", "every", c.output_every);
-  if (c.output_every < 0)
-    r.fail(get("output", "every"), "output.every", "must be >= 0 s");
-  num("output", "monitor_every", c.monitor_every);
-  if (c.monitor_every < 0)
-    r.fail(get("output", "monitor_every"), "output.monitor_every", "must be >= 0 s");
-  num("output", "checkpoint_every", c.checkpoint_every);
-  if (c.checkpoint_every < 0)
-    r.fail(get("output", "checkpoint_every"), "output.checkpoint_every", "must be >= 0 s");
-  if (const auto* n = get("output", "fields")) {
-    c.output_fields.clear();
-    r.array(*n, "output.fields", 0, [&](const toml::node& e, std::size_t) {
-      const std::string f = r.string(e, "output.fields");
-      if (std::find(output_field_names().begin(), output_field_names().end(), f) ==
-          output_field_names().end()) {
-        const std::string hint = nearest(f, output_field_names());
-        r.fail(&e, "output.fields",
-               "unknown field \"" + f + "\"" +
-                   (hint.empty() ? std::string() : "; did you mean \"" + hint + "\"?"));
-      }
-      c.output_fields.push_back(f);
-    });
-  }
-
-  // memory: the particles the geometry makes (boxes, domes, wall layers; an estimate from
-  // their volumes), times the bytes a particle holds (every field, plus the sort's copies),
-  // against the machine's memory
-  double particles = 0;
-  const double cell = std::pow(c.dx, dim);
-  for (const auto& g : c.geometry) {
-    double vol = 1, surface = 0;
-    for (int a = 0; a < dim; ++a)
-      vol *= g.upper[a] - g.lower[a];
-    if (g.type == "half_ellipsoid")
-      vol *= dim == 2 ? std::acos(-1.0) / 4 : std::acos(-1.0) / 6; // of its bounding box
-    if (g.type == "walls") {
-      for (int a = 0; a < dim; ++a)
-        surface += 2 * vol / (g.upper[a] - g.lower[a]);
-      vol = surface * g.layers * c.dx;
-    }
-    particles += vol / cell;
-  }
-  const double bytes_per_particle =
-      (dim == 3 ? 80.0 : 50.0) * (c.precision == "float" ? 4 : 8) * 1.5;
-  const double need = particles * bytes_per_particle;
-  const double have = double(sysconf(_SC_PHYS_PAGES)) * double(sysconf(_SC_PAGE_SIZE));
-  if (have > 0 && need > 0.8 * have) {
-    std::ostringstream m;
-    m.precision(3);
-    m << fmt_double(c.dx) << " m makes about " << particles << " particles, about "
-      << need / double(1ull << 30) << " GiB: more memory than the machine has ("
-      << have / double(1ull << 30) << " GiB; the run would need less than 80 % of it)";
-    r.fail(get("resolution", "dx"), "resolution.dx", m.str());
-  }
+  check_required(true);
+  check_name(root, r, c.header.name);
+  check_domain_and_resolution(root, r, c);
+  read_geometry(root, r, c);
+  shape.dimension = c.header.dimension;
+  shape.domain = c.domain;
+  shape.resolution = c.resolution;
+  shape.forces = c.forces;
+  for (auto&& [k, v] : root)
+    if (v.is_table())
+      shape.sections.emplace_back(k.str());
+  c.modules.enable_for(shape);
+  check_case(root, r, c);
+  read_probes(root, r, c);
+  read_phases(root, r, c);
+  check_required(false);
+  check_memory(root, r, c);
   return c;
 }
 
@@ -950,149 +1211,53 @@ Case load_case(const std::filesystem::path& file, const std::vector<std::string>
   return parse_case(text.str(), file.string(), overrides);
 }
 
+std::string Case::describe() const {
+  Case copy = *this; // plain_keys binds to the members it lists
+  std::string s;
+  for (const auto& k : plain_keys(copy))
+    s += schema::describe_line(k, header.dimension) + "\n";
+  return s + entry_lines(*this);
+}
+
 std::string Case::fingerprint() const {
-  std::istringstream in(describe());
-  std::string line, out;
-  while (std::getline(in, line))
-    if (line.rfind("run.end_time", 0) != 0 && line.rfind("run.max_steps", 0) != 0 &&
-        line.rfind("output.", 0) != 0)
-      out += line + "\n";
-  return out;
+  Case copy = *this;
+  std::string s;
+  for (const auto& k : plain_keys(copy))
+    if (!k.info->restart_may_change)
+      s += schema::describe_line(k, header.dimension) + "\n";
+  return s + entry_lines(*this);
 }
 
 std::string Case::fingerprint_mismatch(const std::string& saved) const {
+  // key -> line; the entries ("geometry[0] = ...") are keys of their own
   auto lines = [](const std::string& text) {
-    std::vector<std::string> out;
+    std::map<std::string, std::string> out;
+    std::vector<std::string> order;
     std::istringstream in(text);
     for (std::string line; std::getline(in, line);)
-      out.push_back(line);
+      out[line.substr(0, line.find(" = "))] = line;
     return out;
   };
-  auto key = [](const std::string& line) { return line.substr(0, line.find(" = ")); };
-  const auto old_lines = lines(saved);
-  std::set<std::string> old_keys;
-  for (const auto& l : old_lines)
-    old_keys.insert(key(l));
-  std::set<std::string> defaults;
-  for (const auto& l : lines(Case{}.fingerprint()))
-    defaults.insert(l);
-  std::vector<std::string> mine;
-  for (const auto& l : lines(fingerprint()))
-    if (old_keys.count(key(l)) || !defaults.count(l))
-      mine.push_back(l);
-  for (std::size_t i = 0; i < std::max(old_lines.size(), mine.size()); ++i) {
-    const std::string a = i < old_lines.size() ? old_lines[i] : "",
-                      b = i < mine.size() ? mine[i] : "";
-    if (a != b && !b.empty() && !old_keys.count(key(b)))
-      return "case: '" + b + "'; the checkpoint is older than this key, and ran with its default";
-    if (a != b)
-      return "checkpoint: '" + a + "', case: '" + b + "'";
-  }
-  return "";
-}
-
-std::string Case::describe() const {
-  std::ostringstream s;
-  auto v = [&](const std::array<double, 3>& a) {
-    std::ostringstream o;
-    o << "[";
-    for (int i = 0; i < dimension; ++i)
-      o << (i ? ", " : "") << fmt_double(a[i]);
-    o << "]";
-    return o.str();
-  };
-  s << "case.name = \"" << name << "\"\n"
-    << "case.dimension = " << dimension << "\n"
-    << "case.precision = \"" << precision << "\"\n"
-    << "domain.lower = " << v(domain_lower) << " m\n"
-    << "domain.upper = " << v(domain_upper) << " m\n"
-    << "domain.periodic = [";
-  for (int i = 0; i < dimension; ++i)
-    s << (i ? ", " : "") << (periodic[i] ? "true" : "false");
-  s << "]\n"
-    << "resolution.dx = " << fmt_double(dx) << " m\n"
-    << "resolution.h_over_dx = " << fmt_double(h_over_dx) << "\n"
-    << "resolution.kernel = \"" << kernel << "\"\n"
-    << "fluid.density = " << fmt_double(fluid_density) << " kg/m^3\n"
-    << "fluid.viscosity = " << fmt_double(fluid_viscosity) << " Pa s\n"
-    << "fluid.sound_speed = " << fmt_double(sound_speed) << " m/s"
-    << (sound_speed == 0 ? " (derived)" : "") << "\n"
-    << "fluid.max_speed = " << fmt_double(max_speed) << " m/s\n"
-    << "fluid.depth = " << fmt_double(depth) << " m\n"
-    << "fluid.viscous_form = \"" << viscous_form << "\"\n"
-    << "fluid.initial_pressure = \"" << initial_pressure << "\"\n"
-    << "solid.density = " << fmt_double(solid_density) << " kg/m^3\n"
-    << "solid.youngs_modulus = " << fmt_double(youngs_modulus) << " Pa\n"
-    << "solid.shear_modulus = " << fmt_double(shear_modulus) << " Pa\n"
-    << "solid.poisson_ratio = " << fmt_double(poisson_ratio) << "\n"
-    << "solid.max_poisson_ratio = " << fmt_double(max_poisson_ratio) << "\n"
-    << "solid.plane = \"" << plane << "\"\n"
-    << "solid.alpha = " << fmt_double(av_alpha) << "\n"
-    << "solid.beta = " << fmt_double(av_beta) << "\n"
-    << "solid.artificial_stress = " << (artificial_stress ? "true" : "false") << "\n"
-    << "solid.stress_epsilon = " << fmt_double(stress_epsilon) << "\n"
-    << "solid.stress_exponent = " << stress_exponent << "\n"
-    << "solid.correct_gradient = " << (correct_gradient ? "true" : "false") << "\n"
-    << "solid.formulation = \"" << formulation << "\"\n"
-    << "solid.hourglass = " << fmt_double(hourglass) << "\n"
-    << "solid.h_over_dx = " << fmt_double(solid_h_over_dx)
-    << (solid_h_over_dx == 0 ? " (the resolution's)" : "") << "\n"
-    << "solid.reference_pressure = \"" << reference_pressure << "\"\n"
-    << "solid.interface_divergence = \"" << interface_divergence << "\"\n"
-    << "solid.viscous_coupling = " << (viscous_coupling ? "true" : "false") << "\n"
-    << "solid.interface_acceleration = " << (interface_acceleration ? "true" : "false") << "\n"
-    << "solid.sub_cycle = " << (sub_cycle_solid ? "true" : "false") << "\n"
-    << "forces.gravity = " << v(gravity) << " m/s^2\n"
-    << "forces.body_force = " << v(body_force) << " m/s^2\n"
-    << "forces.ramp_time = " << fmt_double(ramp_time) << " s\n"
-    << "forces.damping = " << fmt_double(damping) << " 1/s\n"
-    << "forces.hydrostatic_split = " << (hydrostatic_split ? "true" : "false") << "\n"
-    << "run.end_time = " << fmt_double(end_time) << " s\n"
-    << "run.time_step_safety = " << fmt_double(time_step_safety) << "\n"
-    << "run.skin = " << fmt_double(skin) << " dx\n"
-    << "run.max_steps = " << max_steps << "\n"
-    << "output.directory = \"" << output_directory << "\"\n"
-    << "output.every = " << fmt_double(output_every) << " s\n"
-    << "output.monitor_every = " << fmt_double(monitor_every) << " s\n"
-    << "output.checkpoint_every = " << fmt_double(checkpoint_every) << " s\n"
-    << "output.fields = [";
-  for (std::size_t i = 0; i < output_fields.size(); ++i)
-    s << (i ? ", " : "") << "\"" << output_fields[i] << "\"";
-  s << "]\n";
-  for (std::size_t i = 0; i < geometry.size(); ++i) {
-    const auto& g = geometry[i];
-    s << "geometry[" << i << "] = " << (g.name.empty() ? "" : "\"" + g.name + "\" ") << g.type
-      << (g.type != "walls" ? " of " + g.phase : "") << (g.anchored ? " (anchored)" : "")
-      << " from " << v(g.lower) << " to " << v(g.upper) << " m";
-    if (g.type == "walls") {
-      s << ", " << g.layers << " layers on";
-      for (const auto& side : g.sides)
-        s << " " << side;
+  const auto old_lines = lines(saved), mine = lines(fingerprint());
+  Case defaults;
+  defaults.header.dimension = header.dimension;
+  const auto default_lines = lines(defaults.fingerprint());
+  for (const auto& [key, line] : mine) {
+    const auto old = old_lines.find(key);
+    if (old == old_lines.end()) {
+      const auto d = default_lines.find(key);
+      if (d != default_lines.end() && d->second == line)
+        continue; // a newer key at its default: what the older build did
+      return "case: '" + line + "'; the checkpoint is older than this key, and ran with its " +
+             "default";
     }
-    s << ", velocity " << v(g.velocity) << " m/s\n";
+    if (old->second != line)
+      return "checkpoint: '" + old->second + "', case: '" + line + "'";
   }
-  for (std::size_t i = 0; i < phases.size(); ++i) {
-    const auto& p = phases[i];
-    s << "phase[" << i << "] = \"" << p.name << "\", duration " << fmt_double(p.duration) << " s"
-      << (p.stop_when.empty() ? "" : ", stop when " + p.stop_when)
-      << (p.stop_hold > 0 ? " for " + fmt_double(p.stop_hold) + " s" : "")
-      << (p.min_duration > 0 ? " after " + fmt_double(p.min_duration) + " s" : "");
-    if (!p.walls.empty())
-      s << ", walls \"" << p.walls << "\" at " << v(p.wall_velocity) << " m/s";
-    if (p.has_flux())
-      s << ", flux " << fmt_double(p.flux) << (dimension == 2 ? " m^2/s" : " m^3/s") << " along "
-        << char('x' + p.flux_axis) << " relaxed over " << fmt_double(p.flux_relaxation) << " s";
-    s << "\n";
-  }
-  for (std::size_t i = 0; i < probes.size(); ++i) {
-    const auto& p = probes[i];
-    s << "probe[" << i << "] = \"" << p.name << "\", " << p.points.size() << " point(s) from "
-      << v(p.points.front()) << " to " << v(p.points.back()) << " m, fields";
-    for (const auto& f : p.fields)
-      s << " " << f;
-    s << ", every " << fmt_double(p.every) << " s\n";
-  }
-  return s.str();
+  for (const auto& [key, line] : old_lines)
+    if (!mine.count(key))
+      return "checkpoint: '" + line + "', case: no such key or entry";
+  return "";
 }
 
 } // namespace biosph::io

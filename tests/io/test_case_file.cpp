@@ -166,30 +166,33 @@ std::filesystem::path temp_dir(const std::string& name) {
 
 TEST_CASE("case file: every documented key is read into its value") {
   const auto c = io::parse_case(full_case, "full.toml");
-  CHECK(c.name == "every_key");
-  CHECK(c.dimension == 3);
-  CHECK(c.precision == "float");
-  CHECK(c.domain_lower == std::array<double, 3>{-1, -2, -3});
-  CHECK(c.domain_upper == std::array<double, 3>{1, 2, 3});
-  CHECK(c.periodic == std::array<bool, 3>{true, false, true});
-  CHECK(c.dx == 0.125);
-  CHECK(c.h_over_dx == 1.3);
-  CHECK(c.kernel == "wendland_c2");
-  CHECK(c.fluid_density == 998);
-  CHECK(c.fluid_viscosity == 2.5e-3);
-  CHECK(c.sound_speed == 12.5);
-  CHECK(c.max_speed == 0.25);
-  CHECK(c.depth == 0.5);
-  CHECK(c.viscous_form == "stress");
-  CHECK(c.gravity == std::array<double, 3>{0, -9.81, 0.5});
-  CHECK(c.body_force == std::array<double, 3>{2e-4, 0, 0});
-  CHECK(c.ramp_time == 0.75);
-  CHECK(c.hydrostatic_split);
+  const auto& fluid = c.params<physics::FluidModule>();
+  const auto& solid = c.params<physics::SolidModule>();
+  const auto& iface = c.params<physics::InterfaceModule>();
+  CHECK(c.header.name == "every_key");
+  CHECK(c.dimension() == 3);
+  CHECK(c.header.precision == io::Precision::single_precision);
+  CHECK(c.domain.lower == std::array<double, 3>{-1, -2, -3});
+  CHECK(c.domain.upper == std::array<double, 3>{1, 2, 3});
+  CHECK(c.domain.periodic == std::array<bool, 3>{true, false, true});
+  CHECK(c.resolution.dx == 0.125);
+  CHECK(c.resolution.h_over_dx == 1.3);
+  CHECK(c.resolution.kernel == kernels::KernelShape::wendland_c2);
+  CHECK(fluid.rho0 == 998);
+  CHECK(fluid.dynamic_viscosity == 2.5e-3);
+  CHECK(fluid.sound_speed == 12.5);
+  CHECK(fluid.max_speed == 0.25);
+  CHECK(fluid.depth == 0.5);
+  CHECK(fluid.viscous_form == physics::ViscousForm::stress);
+  CHECK(c.forces.gravity == std::array<double, 3>{0, -9.81, 0.5});
+  CHECK(c.forces.body_force == std::array<double, 3>{2e-4, 0, 0});
+  CHECK(c.forces.ramp_time == 0.75);
+  CHECK(c.forces.hydrostatic_split);
   REQUIRE(c.geometry.size() == 2);
-  CHECK(c.geometry[0].type == "box");
-  CHECK(c.geometry[0].phase == "fluid");
+  CHECK(c.geometry[0].type == io::GeometryItem::Type::box);
+  CHECK(c.geometry[0].phase == kernels::Phase::fluid);
   CHECK(c.geometry[0].velocity == std::array<double, 3>{0.1, 0.2, 0.3});
-  CHECK(c.geometry[1].type == "walls");
+  CHECK(c.geometry[1].type == io::GeometryItem::Type::walls);
   CHECK(c.geometry[1].layers == 4);
   CHECK(c.geometry[1].sides == std::vector<std::string>{"y-", "y+"});
   CHECK(c.geometry[1].velocity == std::array<double, 3>{0.01, 0, 0});
@@ -198,7 +201,7 @@ TEST_CASE("case file: every documented key is read into its value") {
   CHECK(c.probes[0].name == "centre");
   CHECK(c.probes[0].points.size() == 2);
   CHECK(c.probes[0].points[1] == std::array<double, 3>{0.1, 0, 0});
-  CHECK(c.probes[0].fields == std::vector<std::string>{"pressure"});
+  CHECK(c.probes[0].fields == std::vector<physics::ProbeField>{physics::ProbeField::pressure});
   CHECK(c.probes[0].every == 0.02);
   CHECK(c.probes[1].points.size() == 5);
   CHECK(c.probes[1].points[2] == std::array<double, 3>{0, 0, 0});
@@ -219,47 +222,52 @@ TEST_CASE("case file: every documented key is read into its value") {
   CHECK(c.phases[1].flux == 2.5e-4);
   CHECK(c.phases[1].flux_axis == 2);
   CHECK(c.phases[1].flux_relaxation == 0.05);
-  CHECK(c.end_time == 3.5);
-  CHECK(c.time_step_safety == 0.5);
-  CHECK(c.skin == 0.2);
-  CHECK(c.max_steps == 1234);
-  CHECK(c.output_directory == "somewhere");
-  CHECK(c.output_every == 0.05);
-  CHECK(c.output_fields == std::vector<std::string>{"velocity", "id"});
-  CHECK(c.monitor_every == 0.01);
-  CHECK(c.checkpoint_every == 0.5);
-  CHECK(c.solid_density == 1100);
-  CHECK(c.youngs_modulus == 5e4);
-  CHECK(c.shear_modulus == doctest::Approx(5e4 / 2.9));
-  CHECK(c.poisson_ratio == 0.45);
-  CHECK(c.max_poisson_ratio == 0.4);
-  CHECK(c.plane == "plane_stress");
-  CHECK(c.av_alpha == 0.5);
-  CHECK(c.av_beta == 0.25);
-  CHECK_FALSE(c.artificial_stress);
-  CHECK(c.stress_epsilon == 0.2);
-  CHECK(c.stress_exponent == 3);
-  CHECK_FALSE(c.correct_gradient);
-  CHECK(c.formulation == "total_lagrangian");
-  CHECK(c.hourglass == 0.05);
-  CHECK(c.solid_h_over_dx == 1.2);
-  CHECK(c.initial_pressure == "hydrostatic");
-  CHECK(c.reference_pressure == "none");
-  CHECK(c.interface_divergence == "corrected");
-  CHECK(c.damping == 40);
-  CHECK_FALSE(c.viscous_coupling);
-  CHECK_FALSE(c.interface_acceleration);
-  CHECK_FALSE(c.sub_cycle_solid);
-  CHECK(c.has_fluid);
-  CHECK_FALSE(c.has_solid);
+  CHECK(c.run.end_time == 3.5);
+  CHECK(c.run.time_step_safety == 0.5);
+  CHECK(c.run.skin == 0.2);
+  CHECK(c.run.max_steps == 1234);
+  CHECK(c.output.directory == "somewhere");
+  CHECK(c.output.every == 0.05);
+  CHECK(c.output.fields == std::vector<std::string>{"velocity", "id"});
+  CHECK(c.output.monitor_every == 0.01);
+  CHECK(c.output.checkpoint_every == 0.5);
+  CHECK(solid.rho0 == 1100);
+  CHECK(solid.youngs_modulus == 5e4);
+  CHECK(solid.shear_modulus() == doctest::Approx(5e4 / 2.9));
+  CHECK(solid.poisson_ratio == 0.45);
+  CHECK(solid.max_poisson_ratio == 0.4);
+  CHECK(solid.plane == physics::PlaneModel::plane_stress);
+  CHECK(solid.alpha == 0.5);
+  CHECK(solid.beta == 0.25);
+  CHECK_FALSE(solid.artificial_stress);
+  CHECK(solid.stress_epsilon == 0.2);
+  CHECK(solid.stress_exponent == 3);
+  CHECK_FALSE(solid.correct_gradient);
+  CHECK(solid.formulation == physics::SolidFormulation::total_lagrangian);
+  CHECK(solid.hourglass == 0.05);
+  CHECK(solid.h_over_dx == 1.2);
+  CHECK(fluid.initial_pressure == physics::InitialPressure::hydrostatic);
+  CHECK(solid.reference_pressure == physics::ReferencePressure::none);
+  CHECK(solid.correct_at_interface);
+  CHECK(c.forces.damping == 40);
+  CHECK_FALSE(iface.viscous_coupling);
+  CHECK_FALSE(iface.interface_acceleration);
+  CHECK_FALSE(iface.sub_cycle);
+  CHECK(c.shape.has_fluid);
+  CHECK(c.runs<physics::FluidModule>());
+  CHECK_FALSE(c.runs<physics::SolidModule>());
+  CHECK_FALSE(c.shape.has_solid);
 
   const auto b = io::parse_case(solid_case, "solid.toml");
-  CHECK(b.has_solid);
-  CHECK(b.youngs_modulus == doctest::Approx(3.0)); // E = 2 G (1 + nu), G = 1 Pa (Table 1)
-  CHECK(b.interface_divergence == "plain");        // the default
-  CHECK(b.damping == 0);
+  CHECK(b.shape.has_solid);
+  CHECK(b.runs<physics::SolidModule>());
+  CHECK_FALSE(b.runs<physics::InterfaceModule>());
+  CHECK(b.params<physics::SolidModule>().youngs_modulus ==
+        doctest::Approx(3.0)); // E = 2 G (1 + nu), G = 1 Pa (Table 1)
+  CHECK_FALSE(b.params<physics::SolidModule>().correct_at_interface); // the default
+  CHECK(b.forces.damping == 0);
   REQUIRE(b.geometry.size() == 1);
-  CHECK(b.geometry[0].type == "half_ellipsoid");
+  CHECK(b.geometry[0].type == io::GeometryItem::Type::half_ellipsoid);
   CHECK(b.geometry[0].anchored);
   CHECK(b.geometry[0].axis == 1);
   CHECK(b.geometry[0].semi_axes == std::array<double, 3>{0.5, 0.25, 0});
@@ -384,16 +392,17 @@ semi_axes = [0.02, 0.02]
 end_time = 0.1
 )";
   const auto c = io::parse_case(text, "plate.toml", {"resolution.dx=0.0020833333333333333"});
-  CHECK(c.dx == doctest::Approx(0.05 / 24).epsilon(1e-15));
+  CHECK(c.resolution.dx == doctest::Approx(0.05 / 24).epsilon(1e-15));
   const auto& clamp = c.geometry[1];
-  CHECK(clamp.lower[0] == doctest::Approx(-14 * c.dx).epsilon(1e-14)); // 14.4 dx -> 14
-  CHECK(clamp.upper[0] == 0.0);                                        // shared with the plate
+  CHECK(clamp.lower[0] == doctest::Approx(-14 * c.resolution.dx).epsilon(1e-14)); // 14.4 dx -> 14
+  CHECK(clamp.upper[0] == 0.0); // shared with the plate
   CHECK(c.geometry[0].lower[0] == 0.0);
   CHECK(c.geometry[0].lower[1] == doctest::Approx(-0.05).epsilon(1e-14)); // -24 dx: unmoved
   CHECK(c.geometry[0].upper[0] == doctest::Approx(1.0).epsilon(1e-14));   // 480 dx: unmoved
   const auto& dome = c.geometry[2];
-  CHECK(dome.centre[0] == doctest::Approx(241 * c.dx).epsilon(1e-14)); // 240.53 dx -> 241
-  CHECK(dome.lower[0] == doctest::Approx(241 * c.dx - 0.02).epsilon(1e-14));
+  CHECK(dome.centre[0] ==
+        doctest::Approx(241 * c.resolution.dx).epsilon(1e-14)); // 240.53 dx -> 241
+  CHECK(dome.lower[0] == doctest::Approx(241 * c.resolution.dx - 0.02).epsilon(1e-14));
   // the moved faces, and only those, are noted: the clamp's x- face and the dome's centre
   REQUIRE(c.notes.size() == 2);
   CHECK(c.notes[0].find("geometry[1] \"clamp_left\": face x- -0.03 m is -14.4 dx") !=
@@ -410,10 +419,10 @@ TEST_CASE("case file: --set overrides are applied before validation, and checked
   const auto c = io::parse_case(full_case, "full.toml",
                                 {"fluid.viscosity=4e-3", "case.name=tank", "run.max_steps=7",
                                  "domain.periodic=[false, false, true]"});
-  CHECK(c.fluid_viscosity == 4e-3);
-  CHECK(c.name == "tank");
-  CHECK(c.max_steps == 7);
-  CHECK(c.periodic == std::array<bool, 3>{false, false, true});
+  CHECK(c.params<physics::FluidModule>().dynamic_viscosity == 4e-3);
+  CHECK(c.header.name == "tank");
+  CHECK(c.run.max_steps == 7);
+  CHECK(c.domain.periodic == std::array<bool, 3>{false, false, true});
   CHECK_THROWS_WITH_AS(io::parse_case(full_case, "full.toml", {"fluid.viscosty=1"}),
                        doctest::Contains("did you mean 'fluid.viscosity'"), io::CaseError);
   CHECK_THROWS_WITH_AS(io::parse_case(full_case, "full.toml", {"fluid.viscosity=-1"}),
@@ -508,12 +517,40 @@ upper = [1.0, 0.5]
 [run]
 end_time = 0.1
 )";
-  CHECK(io::parse_case(text, "coupled.toml").sub_cycle_solid);
-  CHECK_FALSE(io::parse_case(text, "coupled.toml", {"solid.sub_cycle=false"}).sub_cycle_solid);
+  CHECK(io::parse_case(text, "coupled.toml").params<physics::InterfaceModule>().sub_cycle);
+  CHECK_FALSE(io::parse_case(text, "coupled.toml", {"solid.sub_cycle=false"})
+                  .params<physics::InterfaceModule>()
+                  .sub_cycle);
   std::string solid_only = text;
   solid_only.replace(solid_only.find("phase = \"fluid\""), 15, "phase = \"biofilm\"");
   CHECK_THROWS_WITH_AS(io::parse_case(solid_only, "solid.toml"),
                        doctest::Contains("solid.sub_cycle: sub-cycles the solid within the "
                                          "fluid's step, so it needs both a fluid and a biofilm"),
                        io::CaseError);
+}
+
+TEST_CASE("case file: the key tables of docs/case-file.md are the ones the parameter tables make") {
+  // BIOSPH_TEST_DATA is tests/; the doc sits beside it.
+  const std::filesystem::path file = BIOSPH_TEST_DATA "/../docs/case-file.md";
+  std::ifstream in(file);
+  REQUIRE(in.good());
+  const std::string doc{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  const std::string generated = io::with_key_tables(doc);
+  // On failure: build/tools/biosph keys --doc docs/case-file.md rewrites the tables.
+  CHECK(generated == doc);
+  for (const auto& [section, table] : io::key_tables())
+    CHECK(doc.find(table) != std::string::npos);
+
+  // the rewrite itself: a stale table is replaced, an unknown or unclosed section is refused
+  const std::string stale = "<!-- keys: run -->\n| old |\n<!-- /keys -->\n";
+  std::string all;
+  for (const auto& [section, table] : io::key_tables())
+    if (section != "run")
+      all += "<!-- keys: " + section + " -->\n<!-- /keys -->\n";
+  CHECK(io::with_key_tables(stale + all).find("| old |") == std::string::npos);
+  CHECK(io::with_key_tables(stale + all).find("`end_time`") != std::string::npos);
+  CHECK_THROWS_AS(io::with_key_tables(all), std::invalid_argument); // run has no marker
+  CHECK_THROWS_AS(io::with_key_tables(stale + all + "<!-- keys: nope -->\n<!-- /keys -->\n"),
+                  std::invalid_argument);
+  CHECK_THROWS_AS(io::with_key_tables(all + "<!-- keys: run -->\n| open"), std::invalid_argument);
 }

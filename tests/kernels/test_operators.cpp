@@ -1,5 +1,6 @@
 #include "biosph/kernels/operators.hpp"
 #include "support/point_sets.hpp"
+#include "support/test_fields.hpp"
 
 #include <doctest/doctest.h>
 
@@ -7,6 +8,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -204,7 +206,7 @@ System<T, Dim> random_system(int n, bool periodic) {
       s.buf.template span<field::Velocity>(d)[i] = T(u(rng));
     s.buf.template span<field::Density>()[i] = T(1000 * (1 + 0.05 * u(rng)));
     s.buf.template span<field::Mass>()[i] *= T(1 + 0.1 * u(rng));
-    s.buf.template span<field::Nutrient>()[i] = T(u(rng));
+    s.buf.template span<biosph::test_field::Scalar>()[i] = T(u(rng));
   }
   return s;
 }
@@ -256,11 +258,13 @@ void compare_backends(bool periodic, KernelShape shape) {
   both(
       [&](Backend b) {
         scalar_laplacian(s.cells, s.kernel, s.laplacian_view(),
-                         std::span<const T>(s.buf.template span<field::Nutrient>()),
-                         s.buf.template span<field::NutrientRate>(), b, all);
+                         std::span<const T>(s.buf.template span<biosph::test_field::Scalar>()),
+                         s.buf.template span<biosph::test_field::ScalarRate>(), b, all);
       },
-      [&] { return copy(field::NutrientRate{}, 1); });
-  // max is exact and sqrt correctly rounded in both: bit-identical, and equal to a plain loop.
+      [&] { return copy(biosph::test_field::ScalarRate{}, 1); });
+  // max is exact and sqrt correctly rounded in both: bit-identical. A plain loop here agrees to
+  // rounding only: the compiler may contract its v2 += v v into a fused multiply-add where the
+  // driver's sum is not (or the other way round), which moves the last bit.
   auto speeds = s.buf.template view<In<field::Velocity>>();
   const T ref = max_speed(speeds, Backend::scalar, 0, s.buf.size());
   CHECK(max_speed(speeds, Backend::simd, 0, s.buf.size()) == ref);
@@ -272,7 +276,8 @@ void compare_backends(bool periodic, KernelShape shape) {
       v2 += s.buf.template span<field::Velocity>(d)[i] * s.buf.template span<field::Velocity>(d)[i];
     plain = std::max(plain, std::sqrt(v2));
   }
-  CHECK(ref == plain);
+  CHECK(std::abs(double(ref) - double(plain)) <=
+        4 * double(std::numeric_limits<T>::epsilon()) * double(plain));
 }
 } // namespace
 

@@ -1,6 +1,7 @@
 #include "biosph/graph/parallel.hpp"
 #include "biosph/kernels/operators.hpp"
 #include "support/point_sets.hpp"
+#include "support/test_fields.hpp"
 
 #include <doctest/doctest.h>
 
@@ -66,7 +67,7 @@ TEST_CASE_TEMPLATE("a rebuild split across threads equals the serial rebuild, bi
   bt::fill(parallel, set, dx);
   for (auto* b : {&serial, &parallel}) // a field of every kind must travel with its particle
     for (std::size_t i = 0; i < b->size(); ++i) {
-      b->template span<field::Stress>(3)[i] = T(i);
+      b->template span<biosph::test_field::Tensor>(3)[i] = T(i);
       b->template span<field::PhaseTag>()[i] = std::uint8_t(i % 3);
     }
   CellList<T, 3> a(set.grid), b(set.grid);
@@ -93,10 +94,10 @@ TEST_CASE_TEMPLATE("a rebuild split across threads equals the serial rebuild, bi
   };
   same(field::Position{}, 3);
   same(field::Mass{}, 1);
-  same(field::Stress{}, 6);
+  same(biosph::test_field::Tensor{}, 6);
   same(field::PhaseTag{}, 1);
   same(field::Id{}, 1);
   for (std::size_t i = 0; i < parallel.size(); ++i) // ids still name their original particle
-    REQUIRE(parallel.template span<field::Stress>(3)[i] ==
+    REQUIRE(parallel.template span<biosph::test_field::Tensor>(3)[i] ==
             T(parallel.template span<field::Id>()[i]));
 }

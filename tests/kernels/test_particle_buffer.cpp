@@ -1,4 +1,5 @@
 #include "biosph/kernels/particle_buffer.hpp"
+#include "support/test_fields.hpp"
 
 #include <doctest/doctest.h>
 
@@ -12,7 +13,7 @@ TEST_CASE_TEMPLATE("buffer: every field is aligned, padded and permuted together
   ParticleBuffer<T, 3> buf(37);
   CHECK(buf.size() == 37);
   auto x = buf.template span<field::Position>(2);
-  auto s = buf.template span<field::Stress>(5);
+  auto s = buf.template span<biosph::test_field::Tensor>(5);
   auto id = buf.template span<field::Id>();
   auto phase = buf.template span<field::PhaseTag>();
   CHECK(reinterpret_cast<std::uintptr_t>(x.data()) % 64 == 0);
@@ -29,7 +30,7 @@ TEST_CASE_TEMPLATE("buffer: every field is aligned, padded and permuted together
   buf.apply(Permutation(src));
   CHECK(buf.generation() == before + 1);
   x = buf.template span<field::Position>(2);
-  s = buf.template span<field::Stress>(5);
+  s = buf.template span<biosph::test_field::Tensor>(5);
   id = buf.template span<field::Id>();
   phase = buf.template span<field::PhaseTag>();
   for (std::size_t k = 0; k < 37; ++k) {
@@ -48,11 +49,62 @@ TEST_CASE_TEMPLATE("buffer: every field is aligned, padded and permuted together
 
 TEST_CASE("buffer: component counts follow the dimension") {
   CHECK(field::Position::components(2) == 2);
-  CHECK(field::Stress::components(2) == 4); // xx yy xy zz (plane strain keeps S_zz)
-  CHECK(field::Stress::components(3) == 6);
+  using Tensor = biosph::test_field::Tensor;
+  CHECK(Tensor::components(2) == 4); // xx yy xy zz (plane strain keeps S_zz)
+  CHECK(Tensor::components(3) == 6);
   CHECK(field::VelocityGradient::components(3) == 9);
   ParticleBuffer<double, 2> b(3);
   CHECK_THROWS_AS(b.apply(Permutation({0, 1})), std::invalid_argument);
+}
+
+TEST_CASE("buffer: a field it did not hold is added on request, zero or as its tag starts it, "
+          "and moves with the rest") {
+  namespace tf = biosph::test_field;
+  ParticleBuffer<double, 2> buf(5);
+  CHECK(buf.has<field::Position>());
+  CHECK_FALSE(buf.has<tf::Scalar>());
+  const auto& const_buf = buf;
+  CHECK_THROWS_WITH_AS(const_buf.span<tf::Scalar>(), doctest::Contains("test_scalar"),
+                       MissingField);
+  for (std::size_t i = 0; i < 5; ++i)
+    for (int a = 0; a < 2; ++a)
+      buf.span<field::Position>(a)[i] = double(10 * i + a);
+  const auto x0 = buf.span<field::Position>(0).data();
+  const auto generation = buf.generation();
+  buf.add<tf::Scalar>();
+  buf.add<tf::Copied>();
+  buf.add<tf::Identity>();
+  // adding moves no array and keeps views valid
+  CHECK(buf.span<field::Position>(0).data() == x0);
+  CHECK(buf.generation() == generation);
+  CHECK(buf.fields().size() == 10 + 3);
+  for (std::size_t i = 0; i < 5; ++i) {
+    CHECK(buf.span<tf::Scalar>()[i] == 0.0);
+    CHECK(buf.span<tf::Copied>(1)[i] == buf.span<field::Position>(1)[i]);
+    CHECK(buf.span<tf::Identity>(0)[i] == 1.0); // xx
+    CHECK(buf.span<tf::Identity>(1)[i] == 0.0); // xy
+    CHECK(buf.span<tf::Identity>(3)[i] == 1.0); // yy
+    buf.span<tf::Scalar>()[i] = double(i);
+  }
+  buf.apply(Permutation({4, 3, 2, 1, 0}));
+  for (std::size_t i = 0; i < 5; ++i) {
+    CHECK(buf.span<tf::Scalar>()[i] == double(4 - i));
+    CHECK(buf.span<tf::Copied>(0)[i] == buf.span<field::Position>(0)[i]);
+  }
+  // a copy is deep, and new particles start the copied fields afresh
+  ParticleBuffer<double, 2> copy = buf;
+  copy.span<tf::Scalar>()[0] = -1;
+  CHECK(buf.span<tf::Scalar>()[0] == 4.0);
+  copy.resize(0);
+  copy.resize(2);
+  copy.span<field::Position>(0)[1] = 7;
+  copy.start_fields();
+  CHECK(copy.span<tf::Copied>(0)[1] == 7.0);
+  CHECK(copy.span<tf::Identity>(3)[1] == 1.0);
+  CHECK(copy.span<tf::Scalar>()[1] == 0.0);
+  // the core fields in 2D double: 10 reals, phase and flags a byte each, the id 8 bytes;
+  // then the three added fields
+  CHECK(buf.bytes_per_particle() == 10 * 8 + 1 + 1 + 8 + (1 + 2 + 4) * 8);
 }
 
 TEST_CASE("permutation: rejects non-bijections, inverts, applies") {

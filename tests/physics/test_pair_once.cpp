@@ -53,12 +53,12 @@ struct MixedBox {
       buf.template span<field::Mass>()[k] = 1000 * (1 + T(0.1) * u(rng));
       buf.template span<field::Density>()[k] = 1000 * (1 + T(0.01) * u(rng));
       buf.template span<field::Pressure>()[k] = 100 * u(rng);
-      buf.template span<field::InterfaceDensity>()[k] = 1000 * (1 + T(0.01) * u(rng));
-      buf.template span<field::InterfacePressure>()[k] = 100 * u(rng);
+      buf.template span<physics::field::InterfaceDensity>()[k] = 1000 * (1 + T(0.01) * u(rng));
+      buf.template span<physics::field::InterfacePressure>()[k] = 100 * u(rng);
       buf.template span<field::DensityRate>()[k] = 12345; // left alone where not wanted
       for (int d = 0; d < Dim; ++d) {
         buf.template span<field::Velocity>(d)[k] = u(rng);
-        buf.template span<field::MirrorVelocity>(d)[k] = u(rng);
+        buf.template span<physics::field::MirrorVelocity>(d)[k] = u(rng);
         buf.template span<field::Acceleration>(d)[k] = u(rng); // the momentum pass adds to it
       }
     }
@@ -278,9 +278,9 @@ TEST_CASE("wall extrapolation and interface force: the SIMD gathers that skip ba
       std::vector<double> out;
       auto add = [&](const auto& span) { out.insert(out.end(), span.begin(), span.end()); };
       add(copy.buf.span<field::Pressure>());
-      add(copy.buf.span<field::InterfacePressure>());
+      add(copy.buf.span<physics::field::InterfacePressure>());
       for (int d = 0; d < 2; ++d) {
-        add(copy.buf.span<field::MirrorVelocity>(d));
+        add(copy.buf.span<physics::field::MirrorVelocity>(d));
         add(copy.buf.span<field::Acceleration>(d));
       }
       for (const std::uint8_t f : copy.buf.span<field::Flags>())
@@ -369,14 +369,14 @@ struct BoxEvaluators {
     f.density = buf.template span<field::Density>().data();
     f.pressure = buf.template span<field::Pressure>().data();
     f.phase = buf.template span<field::PhaseTag>().data();
-    f.interface_density = buf.template span<field::InterfaceDensity>().data();
-    f.interface_pressure = buf.template span<field::InterfacePressure>().data();
+    f.interface_density = buf.template span<physics::field::InterfaceDensity>().data();
+    f.interface_pressure = buf.template span<physics::field::InterfacePressure>().data();
     f.rest_density = box.fluid.rho0;
     f.solids = true;
     momentum.facing = f;
     continuity.facing = f;
     for (int d = 0; d < Dim; ++d) {
-      momentum.mirror_velocity[d] = buf.template span<field::MirrorVelocity>(d).data();
+      momentum.mirror_velocity[d] = buf.template span<physics::field::MirrorVelocity>(d).data();
       momentum.acceleration[d] = buf.template span<field::Acceleration>(d).data();
       continuity.velocity[d] = buf.template span<field::Velocity>(d).data();
     }

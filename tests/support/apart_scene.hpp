@@ -5,6 +5,7 @@
 // run of the whole scene with a run of each half, particle by particle (matched by id).
 
 #include "biosph/kernels/particle_buffer.hpp"
+#include "biosph/physics/fields.hpp"
 #include "biosph/physics/geometry.hpp"
 
 #include <algorithm>
@@ -33,7 +34,7 @@ inline void build_apart_scene(bool fluid, bool solid, double dx,
   for (std::size_t i = 0; i < buf.size(); ++i)
     if (buf.span<field::PhaseTag>()[i] == std::uint8_t(kernels::Phase::biofilm)) {
       buf.span<field::Velocity>(0)[i] = 1e-3 * std::sin(k);
-      buf.span<field::Stress>(2)[i] = 50 * std::cos(k);
+      buf.span<physics::field::Stress>(2)[i] = 50 * std::cos(k);
       k += 1;
     }
 }
@@ -78,8 +79,8 @@ inline ApartDifference compare_apart(kernels::ParticleBuffer<double, 2>& both,
     }
     if (!is_fluid) {
       for (int c = 0; c < 3; ++c)
-        out.solid = std::max(
-            out.solid, std::abs(both.span<field::Stress>(c)[i] - other.span<field::Stress>(c)[j]));
+        out.solid = std::max(out.solid, std::abs(both.span<physics::field::Stress>(c)[i] -
+                                                 other.span<physics::field::Stress>(c)[j]));
       out.solid_speed = std::max(out.solid_speed, std::abs(both.span<field::Velocity>(1)[i]));
     }
   }

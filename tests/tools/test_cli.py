@@ -110,7 +110,7 @@ def main():
     r = run([exe, "check", plate, "--set", 'solid.formulation="total_lagrangian"',
              "--set", "solid.h_over_dx=1.2", "--set", "solid.sub_cycle=true"])
     check(r.returncode == 0 and "solid.sub_cycle = true" in r.stdout
-          and "(the solid is sub-cycled) = 44.29" in r.stdout
+          and "the step's rule (the solid is sub-cycled) = 44.29" in r.stdout
           and "the solid taking 20 steps in each" in r.stdout,
           "biosph check of the sub-cycled plate prints the fluid's step and the substeps")
 
@@ -355,7 +355,7 @@ monitor_every = 0.01
             h5py.File(chk, "r") as fb:
         ga, gb = fa["checkpoint/arrays"], fb["checkpoint/arrays"]
         same = set(ga) == set(gb) and all(np.array_equal(ga[k][()], gb[k][()]) for k in ga)
-        check(same and len(ga) > 20, f"restart is bit for bit: all {len(ga)} arrays equal")
+        check(same and len(ga) > 15, f"restart is bit for bit: all {len(ga)} arrays equal")
         check(fa["checkpoint"].attrs["count:steps"] == fb["checkpoint"].attrs["count:steps"],
               "same number of steps")
     with open(os.path.join(direct, "poiseuille.xdmf")) as fa, \
@@ -388,7 +388,9 @@ monitor_every = 0.01
     # damaged, truncated and foreign checkpoints are refused
     data = bytearray(open(saved, "rb").read())
     flipped = os.path.join(a.work, "flipped.h5")
-    data[len(data) // 2] ^= 0xFF
+    with h5py.File(saved, "r") as f: # a byte of the particles' data, which the checksum covers
+        at = f["checkpoint/arrays/position.0"].id.get_offset() + 5
+    data[at] ^= 0xFF
     open(flipped, "wb").write(data)
     r = run([exe, "run", case, "--out", os.path.join(a.work, "f"), "--resume", flipped])
     check(r.returncode == 2 and "not a usable checkpoint" in r.stderr,

@@ -3,9 +3,9 @@
 // periodic in x to stay short), momentum conservation in a periodic box, and the guard.
 // Set-ups and references: ../shared/docs/VERIFICATION.md.
 
-#include "biosph/graph/fluid_model.hpp"
 #include "biosph/physics/geometry.hpp"
 #include "biosph/physics/guard.hpp"
+#include "support/model.hpp"
 
 #include <doctest/doctest.h>
 
@@ -60,9 +60,9 @@ std::vector<double> layer_profile(ParticleBuffer<double, Dim>& buf, double dx, i
 }
 
 struct Channel {
+  graph::Model<double, 2> model;
   ParticleBuffer<double, 2> buf;
   CellList<double, 2> cells;
-  graph::FluidModel<double, 2> model;
   std::unique_ptr<graph::VelocityVerlet<double, 2>> vv;
   GridSpec<double, 2> grid;
   double L, dx;
@@ -72,19 +72,12 @@ struct Channel {
   Channel(int across_, double force, double top_speed,
           physics::ViscousForm form = physics::ViscousForm::morris,
           std::size_t cell_grain = graph::default_cell_grain)
-      : cells(make_grid(across_))
+      : model(make_model(across_, force, top_speed, form))
+      , cells(model.ctx().grid)
+      , grid(model.ctx().grid)
       , L(1e-3)
       , dx(1e-3 / across_)
       , across(across_) {
-    grid = make_grid(across_);
-    model.fluid.rho0 = 1000;
-    model.fluid.dynamic_viscosity = 1e-3; // nu = 1e-6
-    model.fluid.viscous_form = form;
-    const double u_max = std::max(2.5e-5, top_speed);
-    model.fluid.sound_speed = physics::sound_speed_for(u_max, 0, 0);
-    model.dx = dx;
-    model.g = {force, 0};
-    model.skin = 0.1 * dx;
     physics::ParticleSet<double, 2> set;
     const double len = 8 * dx;
     set.add_box({0, 0}, {len, L}, dx, Phase::fluid, 1000);
@@ -93,20 +86,23 @@ struct Channel {
                   {top_speed, 0}); // top
     set.write(buf);
     vv = std::make_unique<graph::VelocityVerlet<double, 2>>(buf, cells, settings(cell_grain));
-    model.install(*vv, grid);
+    model.install(*vv);
     vv->initialise();
   }
-  GridSpec<double, 2> make_grid(int n) const {
+  static graph::Model<double, 2> make_model(int n, double force, double top_speed,
+                                            physics::ViscousForm form) {
     const double d = 1e-3 / n;
-    GridSpec<double, 2> g;
-    g.lower = {0, -4 * d};
-    g.upper = {8 * d, 1e-3 + 4 * d};
-    g.periodic = {true, false};
-    graph::FluidModel<double, 2> m;
-    m.dx = d;
-    m.skin = 0.1 * d;
-    g.cutoff = m.cutoff();
-    return g;
+    GridSpec<double, 2> box;
+    box.lower = {0, -4 * d};
+    box.upper = {8 * d, 1e-3 + 4 * d};
+    box.periodic = {true, false};
+    physics::FluidParams fluid;
+    fluid.rho0 = 1000;
+    fluid.dynamic_viscosity = 1e-3; // nu = 1e-6
+    fluid.viscous_form = form;
+    fluid.sound_speed = physics::sound_speed_for(std::max(2.5e-5, top_speed), 0, 0);
+    return {test::setup(d, box, test::driving({force, 0, 0})),
+            physics::Modules::of(physics::FluidModule{fluid})};
   }
   graph::VelocityVerlet<double, 2>::Settings settings(std::size_t cell_grain) const {
     auto s = model.integrator_settings();
@@ -238,20 +234,17 @@ struct HydrostaticResult {
 HydrostaticResult run_hydrostatic(double dx, bool closed, double width,
                                   KernelShape shape = KernelShape::cubic_spline) {
   const double H = 0.9, g = 1.0;
-  graph::FluidModel<double, 2> m;
-  m.fluid.rho0 = 1000;
-  m.fluid.sound_speed = physics::sound_speed_for(0, g, H);
-  m.fluid.dynamic_viscosity = 1000 * std::sqrt(g * H) / 100;
-  m.dx = dx;
-  m.kernel_shape = shape;
-  m.g = {0, -g};
-  m.g_ramp = 1.0;
-  m.skin = 0.1 * dx;
-  GridSpec<double, 2> grid;
-  grid.lower = {closed ? -4 * dx : 0.0, -4 * dx};
-  grid.upper = {closed ? width + 4 * dx : width, 1.5 * H};
-  grid.periodic = {!closed, false};
-  grid.cutoff = m.cutoff();
+  physics::FluidParams fluid;
+  fluid.rho0 = 1000;
+  fluid.sound_speed = physics::sound_speed_for(0, g, H);
+  fluid.dynamic_viscosity = 1000 * std::sqrt(g * H) / 100;
+  GridSpec<double, 2> box;
+  box.lower = {closed ? -4 * dx : 0.0, -4 * dx};
+  box.upper = {closed ? width + 4 * dx : width, 1.5 * H};
+  box.periodic = {!closed, false};
+  graph::Model<double, 2> m(test::setup(dx, box, test::gravity({0, -g, 0}, 1.0), shape),
+                            physics::Modules::of(physics::FluidModule{fluid}));
+  const auto grid = m.ctx().grid;
   physics::ParticleSet<double, 2> set;
   set.add_box({0, 0}, {width, H}, dx, Phase::fluid, 1000);
   set.add_walls({0, 0}, {width, closed ? 1.2 * H : H}, dx, 3, {{closed, true}, {closed, false}},
@@ -260,7 +253,7 @@ HydrostaticResult run_hydrostatic(double dx, bool closed, double width,
   set.write(buf);
   CellList<double, 2> cells(grid);
   graph::VelocityVerlet<double, 2> vv(buf, cells, m.integrator_settings());
-  m.install(vv, grid);
+  m.install(vv);
   vv.initialise();
   HydrostaticResult r;
   r.particles = buf.size();
@@ -291,7 +284,7 @@ HydrostaticResult run_hydrostatic(double dx, bool closed, double width,
   // At t = 2 the column still breathes in its fundamental acoustic mode (period 4 H / c0 =
   // 0.38 s; the instantaneous deficit is uniform in x and grows with depth, up to 2 %): the
   // settled pressure is the average over one period of that mode.
-  const double period = 4 * H / m.fluid.sound_speed;
+  const double period = 4 * H / fluid.sound_speed;
   std::vector<double> p_sum(buf.size(), 0), y_sum(buf.size(), 0), x_sum(buf.size(), 0);
   double t_sum = 0;
   while (vv.time() < 2.0 + period) {
@@ -392,16 +385,16 @@ TEST_CASE("resolution study: hydrostatic column and Couette (run by hand: --no-s
 
 TEST_CASE("periodic box: total momentum is conserved to round-off, mass exactly") {
   const double dx = 0.01;
-  graph::FluidModel<double, 2> m;
-  m.fluid.rho0 = 1000;
-  m.fluid.sound_speed = 2.0;
-  m.fluid.dynamic_viscosity = 1e-3;
-  m.dx = dx;
-  m.skin = 0.1 * dx;
-  GridSpec<double, 2> grid;
-  grid.upper = {0.2, 0.2};
-  grid.periodic = {true, true};
-  grid.cutoff = m.cutoff();
+  physics::FluidParams fluid;
+  fluid.rho0 = 1000;
+  fluid.sound_speed = 2.0;
+  fluid.dynamic_viscosity = 1e-3;
+  GridSpec<double, 2> box;
+  box.upper = {0.2, 0.2};
+  box.periodic = {true, true};
+  graph::Model<double, 2> m(test::setup(dx, box),
+                            physics::Modules::of(physics::FluidModule{fluid}));
+  const auto grid = m.ctx().grid;
   physics::ParticleSet<double, 2> set;
   set.add_box({0, 0}, {0.2, 0.2}, dx, Phase::fluid, 1000);
   ParticleBuffer<double, 2> buf;
@@ -413,7 +406,7 @@ TEST_CASE("periodic box: total momentum is conserved to round-off, mass exactly"
       buf.span<field::Velocity>(d)[i] = u(rng);
   CellList<double, 2> cells(grid);
   graph::VelocityVerlet<double, 2> vv(buf, cells, m.integrator_settings());
-  m.install(vv, grid);
+  m.install(vv);
   vv.initialise();
   auto momentum = [&](int d) {
     double p = 0;
@@ -530,19 +523,18 @@ TEST_CASE("guard: its vectorised check misses no fault and names the particle") 
 TEST_CASE("3D Poiseuille between plates (periodic in x and z), coarse: the 3D path end to end") {
   const int across = 10;
   const double L = 1e-3, dx = L / across, nu = 1e-6, F = 2e-4, u_max = F * L * L / (8 * nu);
-  graph::FluidModel<double, 3> m;
-  m.fluid.rho0 = 1000;
-  m.fluid.dynamic_viscosity = 1e-3;
-  m.fluid.sound_speed = physics::sound_speed_for(u_max, 0, 0);
-  m.dx = dx;
-  m.g = {F, 0, 0};
-  m.skin = 0.1 * dx;
+  physics::FluidParams fluid;
+  fluid.rho0 = 1000;
+  fluid.dynamic_viscosity = 1e-3;
+  fluid.sound_speed = physics::sound_speed_for(u_max, 0, 0);
   const double len = 6 * dx;
-  GridSpec<double, 3> grid;
-  grid.lower = {0, -4 * dx, 0};
-  grid.upper = {len, L + 4 * dx, len};
-  grid.periodic = {true, false, true};
-  grid.cutoff = m.cutoff();
+  GridSpec<double, 3> box;
+  box.lower = {0, -4 * dx, 0};
+  box.upper = {len, L + 4 * dx, len};
+  box.periodic = {true, false, true};
+  graph::Model<double, 3> m(test::setup(dx, box, test::driving({F, 0, 0})),
+                            physics::Modules::of(physics::FluidModule{fluid}));
+  const auto grid = m.ctx().grid;
   physics::ParticleSet<double, 3> set;
   set.add_box({0, 0, 0}, {len, L, len}, dx, Phase::fluid, 1000);
   set.add_walls({0, 0, 0}, {len, L, len}, dx, 3, {{false, true, false}, {false, true, false}},
@@ -551,7 +543,7 @@ TEST_CASE("3D Poiseuille between plates (periodic in x and z), coarse: the 3D pa
   set.write(buf);
   CellList<double, 3> cells(grid);
   graph::VelocityVerlet<double, 3> vv(buf, cells, m.integrator_settings());
-  m.install(vv, grid);
+  m.install(vv);
   vv.initialise();
   const double limit = physics::stable_time_step(m.time_step_rule(), 0, 0);
   const double dt = 0.1125 / std::ceil(0.1125 / limit);

@@ -2,10 +2,10 @@
 // interface, the force balance between fluid and solid, and a pre-stressed block at rest in a
 // tank under gravity.
 
-#include "biosph/graph/coupled_model.hpp"
 #include "biosph/physics/geometry.hpp"
 #include "biosph/physics/hydrostatic.hpp"
 #include "support/apart_scene.hpp"
+#include "support/model.hpp"
 
 #include <doctest/doctest.h>
 
@@ -35,22 +35,21 @@ double sum_over(const ParticleBuffer<double, 2>& buf, Phase phase, auto&& f) {
 // of density 500 (so m_w = rho_f0 V_s differs from m_s), random velocities, no gravity.
 struct Box {
   ParticleBuffer<double, 2> buf;
-  graph::CoupledModel<double, 2> model;
-  GridSpec<double, 2> grid;
+  test::ModelSpec<double, 2> spec;
   explicit Box(bool viscous_coupling) {
     const double dx = 0.01;
-    model.fluid.rho0 = 1000;
-    model.fluid.sound_speed = 2.0;
-    model.fluid.dynamic_viscosity = 1e-1;
-    model.solid.rho0 = 500;
-    model.solid.youngs_modulus = 2e3;
-    model.solid.poisson_ratio = 0.3;
-    model.viscous_coupling = viscous_coupling;
-    model.dx = dx;
-    model.skin = 0.1 * dx;
-    grid.upper = {0.2, 0.2};
-    grid.periodic = {true, true};
-    grid.cutoff = model.cutoff();
+    spec.fluid().rho0 = 1000;
+    spec.fluid().sound_speed = 2.0;
+    spec.fluid().dynamic_viscosity = 1e-1;
+    spec.solid().rho0 = 500;
+    spec.solid().youngs_modulus = 2e3;
+    spec.solid().poisson_ratio = 0.3;
+    spec.interface().viscous_coupling = viscous_coupling;
+    spec.running(true, true);
+    GridSpec<double, 2> box;
+    box.upper = {0.2, 0.2};
+    box.periodic = {true, true};
+    spec.setup = test::setup(dx, box);
     const std::array<double, 2> lo{0.06, 0.07}, hi{0.14, 0.13};
     physics::ParticleSet<double, 2> set;
     set.add_box({0, 0}, {0.2, 0.2}, dx, Phase::fluid, 1000);
@@ -118,15 +117,17 @@ TEST_CASE("fluid-solid box: the force on the solid is minus the force on the flu
     CAPTURE(own_h);
     Box box(true);
     if (own_h > 0) {
-      box.model.solid.formulation = physics::SolidFormulation::total_lagrangian;
-      box.model.solid.h_over_dx = own_h;
+      box.spec.solid().formulation = physics::SolidFormulation::total_lagrangian;
+      box.spec.solid().h_over_dx = own_h;
     }
-    const double h = box.model.time_step_rule().h;
-    CHECK(h == doctest::Approx((own_h > 0 ? own_h : box.model.h_over_dx) * box.model.dx));
+    const auto model = box.spec.build();
+    const double h = model->time_step_rule().h;
+    CHECK(h == doctest::Approx((own_h > 0 ? own_h : box.spec.setup.resolution.h_over_dx) *
+                               box.spec.setup.resolution.dx));
     auto& buf = box.buf;
-    CellList<double, 2> cells(box.grid);
-    graph::VelocityVerlet<double, 2> vv(buf, cells, box.model.integrator_settings());
-    box.model.install(vv, box.grid);
+    CellList<double, 2> cells(model->ctx().grid);
+    graph::VelocityVerlet<double, 2> vv(buf, cells, model->integrator_settings());
+    model->install(vv);
     vv.initialise();
 
     // a^0 without gravity: fluid-fluid and solid-solid pair forces cancel within each phase,
@@ -140,19 +141,20 @@ TEST_CASE("fluid-solid box: the force on the solid is minus the force on the flu
       CHECK(std::abs(on_solid) > 1e-3 * solid_scale); // a force to balance
       CHECK(std::abs(on_solid + on_fluid) < 1e-12 * scale);
     }
-    box.check_momentum_conserved(vv, 200, 0.5 * vv.suggest_dt(box.model.time_step_rule()));
+    box.check_momentum_conserved(vv, 200, 0.5 * vv.suggest_dt(model->time_step_rule()));
   }
 }
 
 TEST_CASE("fluid-solid box: without the viscous part of the interface force (the paper's "
           "Eq. 29) momentum is not conserved") {
   Box box(false);
-  CellList<double, 2> cells(box.grid);
-  graph::VelocityVerlet<double, 2> vv(box.buf, cells, box.model.integrator_settings());
-  box.model.install(vv, box.grid);
+  const auto model = box.spec.build();
+  CellList<double, 2> cells(model->ctx().grid);
+  graph::VelocityVerlet<double, 2> vv(box.buf, cells, model->integrator_settings());
+  model->install(vv);
   vv.initialise();
   const double p0[2] = {box.momentum(0), box.momentum(1)}, scale = box.momentum_scale();
-  const double dt = 0.5 * vv.suggest_dt(box.model.time_step_rule());
+  const double dt = 0.5 * vv.suggest_dt(model->time_step_rule());
   for (int k = 0; k < 200; ++k)
     vv.step(dt);
   const double drift = std::hypot(box.momentum(0) - p0[0], box.momentum(1) - p0[1]) / scale;
@@ -167,16 +169,17 @@ TEST_CASE("fluid-solid box: without the viscous part of the interface force (the
 TEST_CASE("fluid-solid box, the solid sub-cycled: the interface force is kept apart, and total "
           "momentum is conserved to round-off") {
   Box box(true);
-  box.model.sub_cycle_solid = true;
+  box.spec.interface().sub_cycle = true;
+  const auto model = box.spec.build();
   auto& buf = box.buf;
-  CellList<double, 2> cells(box.grid);
-  graph::VelocityVerlet<double, 2> vv(buf, cells, box.model.integrator_settings());
-  box.model.install(vv, box.grid);
+  CellList<double, 2> cells(model->ctx().grid);
+  graph::VelocityVerlet<double, 2> vv(buf, cells, model->integrator_settings());
+  model->install(vv);
   vv.initialise();
   for (int d = 0; d < 2; ++d) {
     const double solid_scale = box.force_magnitude(Phase::biofilm, d);
     const double scale = box.force_magnitude(Phase::fluid, d) + solid_scale;
-    const double on_solid = box.force<field::InterfaceAcceleration>(Phase::biofilm, d);
+    const double on_solid = box.force<physics::field::InterfaceAcceleration>(Phase::biofilm, d);
     const double on_fluid = box.force(Phase::fluid, d);
     const double solid_own = box.force(Phase::biofilm, d);
     MESSAGE("axis " << d << ": interface force on solid " << on_solid << " N/m, on fluid "
@@ -185,7 +188,7 @@ TEST_CASE("fluid-solid box, the solid sub-cycled: the interface force is kept ap
     CHECK(std::abs(on_solid + on_fluid) < 1e-12 * scale);
     CHECK(std::abs(solid_own) < 1e-12 * scale); // solid-solid pairs cancel
   }
-  const double dt = 0.5 * vv.suggest_dt(box.model.fluid_time_step_rule());
+  const double dt = 0.5 * vv.suggest_dt(model->time_step_rule());
   box.check_momentum_conserved(vv, 200, dt, 3);
   CHECK_THROWS_AS(vv.step(dt, 0), std::invalid_argument);
 
@@ -193,8 +196,8 @@ TEST_CASE("fluid-solid box, the solid sub-cycled: the interface force is kept ap
   // 10 more steps, against a second integrator resumed on a copy of the buffer and cells
   ParticleBuffer<double, 2> copy = buf;
   CellList<double, 2> copy_cells = cells;
-  graph::VelocityVerlet<double, 2> resumed(copy, copy_cells, box.model.integrator_settings());
-  box.model.install(resumed, box.grid);
+  graph::VelocityVerlet<double, 2> resumed(copy, copy_cells, model->integrator_settings());
+  model->install(resumed);
   resumed.resume(vv.state());
   for (int k = 0; k < 10; ++k) {
     vv.step(dt, 3);
@@ -217,40 +220,35 @@ TEST_CASE("a sub-cycled solid apart from the fluid: m substeps in a fluid step a
   // 40 steps of dt, the solid after 160 of dt / 4.
   const double dx = 0.01, dt = 2e-5;
   const unsigned m = 4;
-  graph::CoupledModel<double, 2> cm;
-  cm.fluid.rho0 = 1000;
-  cm.fluid.dynamic_viscosity = 1e-2;
-  cm.fluid.sound_speed = physics::sound_speed_for(0, 9.81, 0.1);
-  cm.solid.youngs_modulus = 1e5;
-  cm.dx = dx;
-  cm.g = {0, -9.81};
-  cm.sub_cycle_solid = true;
-  GridSpec<double, 2> grid;
-  grid.lower = {-0.1, -0.1};
-  grid.upper = {1.0, 1.0};
-  grid.cutoff = cm.cutoff();
-  auto run = [&](ParticleBuffer<double, 2>& buf, auto model, int steps, double step_dt,
+  test::ModelSpec<double, 2> spec;
+  spec.fluid().rho0 = 1000;
+  spec.fluid().dynamic_viscosity = 1e-2;
+  spec.fluid().sound_speed = physics::sound_speed_for(0, 9.81, 0.1);
+  spec.solid().rho0 = 1000;
+  spec.solid().youngs_modulus = 1e5;
+  spec.interface().sub_cycle = true;
+  GridSpec<double, 2> box;
+  box.lower = {-0.1, -0.1};
+  box.upper = {1.0, 1.0};
+  spec.setup = test::setup(dx, box, test::gravity({0, -9.81, 0}));
+  auto run = [&](ParticleBuffer<double, 2>& buf, bool fluid, bool solid, int steps, double step_dt,
                  unsigned substeps) {
-    CellList<double, 2> cells(grid);
-    graph::VelocityVerlet<double, 2> vv(buf, cells, model.integrator_settings());
-    model.install(vv, grid);
+    spec.running(fluid, solid);
+    const auto model = spec.build();
+    CellList<double, 2> cells(model->ctx().grid);
+    graph::VelocityVerlet<double, 2> vv(buf, cells, model->integrator_settings());
+    model->install(vv);
     vv.initialise();
-    for (int k = 0; k < steps; ++k) {
-      if constexpr (std::is_same_v<decltype(model), graph::CoupledModel<double, 2>>)
-        vv.step(step_dt, substeps);
-      else
-        vv.step(step_dt);
-    }
+    for (int k = 0; k < steps; ++k)
+      vv.step(step_dt, substeps);
   };
   ParticleBuffer<double, 2> both, fluid_only, solid_only;
   test::build_apart_scene(true, true, dx, both);
   test::build_apart_scene(true, false, dx, fluid_only);
   test::build_apart_scene(false, true, dx, solid_only);
-  run(both, cm, 40, dt, m);
-  run(fluid_only, cm.fluid_model(), 40, dt, 1);
-  auto sm = cm.solid_model();
-  sm.with_guard = true;
-  run(solid_only, sm, 40 * int(m), dt / m, 1);
+  run(both, true, true, 40, dt, m);
+  run(fluid_only, true, false, 40, dt, 1);
+  run(solid_only, false, true, 40 * int(m), dt / m, 1);
   const auto diff = test::compare_apart(both, fluid_only, solid_only);
   MESSAGE("sub-cycled against alone: largest difference, fluid " << diff.fluid << ", solid "
                                                                  << diff.solid);
@@ -276,8 +274,7 @@ enum class Prestress {
 // With `anchored` false the block spans block_bottom..block_top and floats free.
 struct SettledBlock {
   ParticleBuffer<double, 2> buf;
-  graph::CoupledModel<double, 2> model;
-  GridSpec<double, 2> grid;
+  test::ModelSpec<double, 2> spec;
   std::vector<std::array<double, 2>> start; // by id
   std::optional<physics::HydrostaticField<2>> field;
   double dx, H = 3e-4, block_lo = 1.26e-4, block_hi = 1.74e-4, block_bottom = 0, block_top = 1.5e-4;
@@ -287,18 +284,23 @@ struct SettledBlock {
       block_bottom = 0.5 * H - 0.5 * (block_hi - block_lo);
       block_top = 0.5 * H + 0.5 * (block_hi - block_lo);
     }
-    model.fluid.rho0 = 1000;
-    model.fluid.dynamic_viscosity = 1.002e-3;
-    model.fluid.sound_speed = physics::sound_speed_for(1e-3, 9.81, H);
-    model.solid = physics::SolidParams::from_shear_modulus(1.0, 0.5, 1000);
-    model.dx = dx;
-    model.skin = 0.1 * dx;
-    model.kernel_shape = KernelShape::wendland_c2;
-    model.g = {0, -9.81};
-    grid.lower = {0, -4 * dx};
-    grid.upper = {3e-4, H + 4 * dx};
-    grid.periodic = {true, false};
-    grid.cutoff = model.cutoff();
+    auto& fluid = spec.fluid();
+    fluid.rho0 = 1000;
+    fluid.dynamic_viscosity = 1.002e-3;
+    fluid.sound_speed = physics::sound_speed_for(1e-3, 9.81, H);
+    fluid.initial_pressure = physics::InitialPressure::hydrostatic;
+    spec.solid() = physics::SolidParams::from_shear_modulus(1.0, 0.5, 1000);
+    // p_ref at the current depth is the model's hydrostatic reference pressure; tied to the
+    // particles it is set once, below, and the model leaves it
+    spec.solid().reference_pressure = prestress == Prestress::at_current_depth
+                                          ? physics::ReferencePressure::hydrostatic
+                                          : physics::ReferencePressure::none;
+    spec.running(true, true);
+    GridSpec<double, 2> box;
+    box.lower = {0, -4 * dx};
+    box.upper = {3e-4, H + 4 * dx};
+    box.periodic = {true, false};
+    spec.setup = test::setup(dx, box, test::gravity({0, -9.81, 0}), KernelShape::wendland_c2);
     physics::ParticleSet<double, 2> set;
     set.add_box({block_lo, block_bottom}, {block_hi, block_top}, dx, Phase::biofilm, 1000);
     if (anchored)
@@ -319,20 +321,25 @@ struct SettledBlock {
     hs.dx = dx;
     hs.fluid_density = true;
     hs.reference_pressure = prestress != Prestress::none;
-    field = physics::hydrostatic_start(buf, model.fluid, hs);
+    field = physics::hydrostatic_start(buf, fluid, hs);
     REQUIRE(field);
-    if (prestress == Prestress::at_current_depth)
-      model.ambient_pressure = field;
     start.resize(buf.size());
     for (std::size_t i = 0; i < buf.size(); ++i)
       start[buf.span<field::Id>()[i]] = {buf.span<field::Position>(0)[i],
                                          buf.span<field::Position>(1)[i]};
   }
   /// Largest |a| of the fluid and the free block particles at t = 0 (the forces of the start).
+  /// The model, started on the particles as they are now (the hydrostatic start again).
+  std::unique_ptr<graph::Model<double, 2>> model() {
+    auto m = spec.build();
+    m->start(buf);
+    return m;
+  }
   double largest_initial_acceleration() {
-    CellList<double, 2> cells(grid);
-    graph::VelocityVerlet<double, 2> vv(buf, cells, model.integrator_settings());
-    model.install(vv, grid);
+    const auto m = model();
+    CellList<double, 2> cells(m->ctx().grid);
+    graph::VelocityVerlet<double, 2> vv(buf, cells, m->integrator_settings());
+    m->install(vv);
     vv.initialise();
     double largest = 0;
     for (std::size_t i = 0; i < buf.size(); ++i)
@@ -344,11 +351,12 @@ struct SettledBlock {
   }
   /// Runs the coupled model at its own step from t = 0 to t_end (the fluid at rest).
   void run_for(double t_end) {
-    CellList<double, 2> cells(grid);
-    graph::VelocityVerlet<double, 2> vv(buf, cells, model.integrator_settings());
-    model.install(vv, grid);
+    const auto m = model();
+    CellList<double, 2> cells(m->ctx().grid);
+    graph::VelocityVerlet<double, 2> vv(buf, cells, m->integrator_settings());
+    m->install(vv);
     vv.initialise();
-    const double dt = vv.suggest_dt(model.time_step_rule());
+    const double dt = vv.suggest_dt(m->time_step_rule());
     while (vv.time() < t_end)
       vv.step(dt);
   }
@@ -382,7 +390,7 @@ TEST_CASE("a pre-stressed block as dense as the fluid settles in a channel at re
   // block), the block's own P on its centre line, both below the top and bottom support
   double fluid_error = 0, block_error = 0;
   std::size_t fluid_inside = 0;
-  const double h2 = 2 * s.model.kernel().h();
+  const double h2 = 2 * 1.5 * s.dx; // the support 2h
   for (std::size_t i = 0; i < buf.size(); ++i) {
     const double x = buf.span<field::Position>(0)[i], y = buf.span<field::Position>(1)[i];
     const auto phase = Phase(buf.span<field::PhaseTag>()[i]);
@@ -416,7 +424,7 @@ TEST_CASE("with the hydrostatic split the settled pressure is hydrostatic everyw
   // with the split; 1.8 % without, measured once (at the case's 6 um, whose root is only
   // 1.5 dx deep, the full pressure is off by 34 % there, the split's by 0.9 %: docs/fsi.md).
   SettledBlock s(6e-6, Prestress::at_current_depth);
-  s.model.hydrostatic_split = s.field;
+  s.spec.setup.forces.hydrostatic_split = true;
   s.run_for(5e-3);
   const physics::PressureReference<2> reference{s.field, 1};
   double largest = 0;
@@ -500,11 +508,8 @@ TEST_CASE("the hydrostatic split: a jumbled fluid and block in the hydrostatic s
           !(s.buf.span<field::Flags>()[i] & flag::prescribed))
         for (int a = 0; a < 2; ++a)
           s.buf.span<field::Position>(a)[i] += u(rng);
-    physics::HydrostaticStart<2> hs{{0, -9.81}, s.dx, true, true};
-    s.field = physics::hydrostatic_start(s.buf, s.model.fluid, hs);
-    s.model.ambient_pressure = s.field;
-    if (split)
-      s.model.hydrostatic_split = s.field;
+    // the model's start takes the hydrostatic density and p_ref of where each particle is now
+    s.spec.setup.forces.hydrostatic_split = split;
     return s.largest_initial_acceleration() / 9.81;
   };
   const double with_split = jumbled(true), without = jumbled(false);
@@ -517,30 +522,31 @@ TEST_CASE("the hydrostatic split: a jumbled fluid and block in the hydrostatic s
 TEST_CASE("solid.interface_acceleration = false drops the solid's own acceleration from its p_w "
           "(Eq. 28), and only that") {
   Box box(true);
-  box.model.g = {0, -2};
+  box.spec.setup.forces.gravity = {0, -2, 0};
+  const auto model = box.spec.build();
   auto& buf = box.buf;
-  CellList<double, 2> cells(box.grid);
-  graph::VelocityVerlet<double, 2> vv(buf, cells, box.model.integrator_settings());
-  box.model.install(vv, box.grid);
+  CellList<double, 2> cells(model->ctx().grid);
+  graph::VelocityVerlet<double, 2> vv(buf, cells, model->integrator_settings());
+  model->install(vv);
   vv.initialise();
-  const double dt = 0.5 * vv.suggest_dt(box.model.time_step_rule());
+  const double dt = 0.5 * vv.suggest_dt(model->time_step_rule());
   for (int k = 0; k < 5; ++k) // the solids pick up accelerations of their own
     vv.step(dt);
   // p_w of the same state with and without a_s, from the stage itself
   auto wall_pressures = [&](bool with_a) {
-    auto fluid = box.model.fluid;
+    auto fluid = box.spec.fluid();
     fluid.interface_solids = true;
     fluid.interface_acceleration = with_a;
     const physics::WallExtrapolationStage<double, 2> stage{
-        box.model.kernel(), fluid, {box.model.g, 0, std::nullopt}, kernels::Backend::simd};
+        model->ctx().disc.kernel(), fluid, {{0, -2}, 0, std::nullopt}, kernels::Backend::simd};
     stage(physics::make_view<physics::WallView<double, 2>>(buf), cells,
           physics::CellBlock{0, cells.cell_count()}, physics::StepInfo{vv.time(), dt, 0});
-    const auto p = buf.span<field::InterfacePressure>();
+    const auto p = buf.span<physics::field::InterfacePressure>();
     return std::vector<double>(p.begin(), p.end());
   };
   const auto with_a = wall_pressures(true), without_a = wall_pressures(false);
   // the brute-force term: -a_s . sum_f rho_f r_sf W / sum_f W (minimum image, periodic box)
-  const auto kernel = box.model.kernel();
+  const auto kernel = model->ctx().disc.kernel();
   double worst = 0, largest = 0, scale = 0;
   for (std::size_t s = 0; s < buf.size(); ++s) {
     if (buf.span<field::PhaseTag>()[s] != std::uint8_t(Phase::biofilm))
@@ -590,30 +596,28 @@ struct PlateUnderLoad {
   /// q = g (rho_f H_w + rho_s t): the load per area on the plate [Pa].
   static constexpr double load = g * (rho_f * depth + rho_s * t);
   ParticleBuffer<double, 2> buf;
-  graph::CoupledModel<double, 2> model;
-  GridSpec<double, 2> grid;
+  test::ModelSpec<double, 2> spec;
 
   /// `correct_at_interface`: the corrected stress divergence also in the wet rows; `damping`:
   /// zeta [1/s] of the damping acceleration -zeta v (BodyForce).
   explicit PlateUnderLoad(bool water, bool correct_at_interface = false, double damping = 0,
                           bool sub_cycle = false) {
-    model.sub_cycle_solid = sub_cycle;
-    model.solid.correct_at_interface = correct_at_interface;
-    model.damping = damping;
-    model.fluid.rho0 = rho_f;
-    model.fluid.dynamic_viscosity = 1e-3;
-    model.fluid.sound_speed = 50; // > 10 sqrt(g H_w); the solid's c (555 m/s) sets the step
-    model.solid.rho0 = rho_s;
-    model.solid.youngs_modulus = 1e9;
-    model.solid.poisson_ratio = 0.3;
-    model.dx = dx;
-    model.skin = 0.1 * dx;
-    model.kernel_shape = KernelShape::wendland_c2;
-    model.g = {0, water ? -g : -load / (rho_s * t)};
-    model.g_ramp = ramp;
-    grid.lower = {-0.1, -0.2};
-    grid.upper = {1.1, 0.3};
-    grid.cutoff = model.cutoff();
+    spec.interface().sub_cycle = sub_cycle;
+    spec.solid().correct_at_interface = correct_at_interface;
+    spec.solid().reference_pressure = physics::ReferencePressure::none;
+    spec.fluid().rho0 = rho_f;
+    spec.fluid().dynamic_viscosity = 1e-3;
+    spec.fluid().sound_speed = 50; // > 10 sqrt(g H_w); the solid's c (555 m/s) sets the step
+    spec.solid().rho0 = rho_s;
+    spec.solid().youngs_modulus = 1e9;
+    spec.solid().poisson_ratio = 0.3;
+    spec.running(water, true);
+    GridSpec<double, 2> box;
+    box.lower = {-0.1, -0.2};
+    box.upper = {1.1, 0.3};
+    auto forces = test::gravity({0, water ? -g : -load / (rho_s * t), 0}, ramp);
+    forces.damping = damping;
+    spec.setup = test::setup(dx, box, forces, KernelShape::wendland_c2);
     physics::ParticleSet<double, 2> set;
     set.add_box({0, -t}, {L, 0}, dx, Phase::biofilm, rho_s);
     for (double x0 : {-3 * dx, L})
@@ -643,9 +647,10 @@ struct PlateUnderLoad {
   /// Runs to t_end; returns the mean deflection over t >= ramp, and counts fluid particles
   /// found inside the plate (more than dx below its top, which sags about 0.1 dx).
   std::pair<double, std::size_t> settle(double t_end) {
-    CellList<double, 2> cells(grid);
-    graph::VelocityVerlet<double, 2> vv(buf, cells, model.integrator_settings());
-    model.install(vv, grid);
+    const auto model = spec.build();
+    CellList<double, 2> cells(model->ctx().grid);
+    graph::VelocityVerlet<double, 2> vv(buf, cells, model->integrator_settings());
+    model->install(vv);
     vv.initialise();
     double sum = 0;
     int samples = 0;
@@ -653,12 +658,10 @@ struct PlateUnderLoad {
     const double sample_every = 3.4e-4; // s: 50 of the solid's steps
     double next_sample = ramp;
     while (vv.time() < t_end) {
-      if (model.sub_cycle_solid) {
-        const double dt = vv.suggest_dt(model.fluid_time_step_rule());
-        vv.step(dt, model.substeps(dt, vv.suggest_dt(model.solid_time_step_rule())));
-      } else {
-        vv.step(vv.suggest_dt(model.time_step_rule()));
-      }
+      const double dt = vv.suggest_dt(model->time_step_rule());
+      vv.step(dt, model->sub_cycles()
+                      ? model->substeps(dt, vv.suggest_dt(model->solid_time_step_rule()))
+                      : 1);
       if (vv.time() >= next_sample) {
         sum += deflection();
         ++samples;

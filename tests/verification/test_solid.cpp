@@ -2,10 +2,9 @@
 // cantilever plate of Gray, Monaghan & Swift (2001), objectivity of the Jaumann rate, the
 // Young modulus of a block in tension, and conservation for a free body.
 
-#include "biosph/graph/fluid_model.hpp"
-#include "biosph/graph/solid_model.hpp"
 #include "biosph/physics/geometry.hpp"
 #include "support/apart_scene.hpp"
+#include "support/model.hpp"
 
 #include <doctest/doctest.h>
 
@@ -53,27 +52,27 @@ struct Cantilever {
 CantileverResult run_cantilever(const Cantilever& c) {
   const double L = 0.2, H = 0.02, rho = 1000, E = 2e6, nu = 0.3975, kL = 1.875;
   const double dx = H / c.across, v_f = c.v_f;
-  graph::SolidModel<double, 2> m;
-  m.solid.rho0 = rho;
-  m.solid.youngs_modulus = E;
-  m.solid.poisson_ratio = nu;
-  m.solid.alpha = 1;
-  m.solid.beta = 1;
-  m.solid.artificial_stress = c.artificial_stress;
-  m.solid.stress_epsilon = c.stress_epsilon;
-  m.solid.correct_gradient = c.correct_gradient;
-  m.solid.formulation = c.formulation;
-  m.solid.h_over_dx = c.solid_h_over_dx;
-  m.dx = dx;
-  m.h_over_dx = c.h_over_dx;
-  m.skin = 0.1 * dx;
-  const double c0 = m.solid.sound_speed(2);
+  physics::SolidParams solid;
+  solid.rho0 = rho;
+  solid.youngs_modulus = E;
+  solid.poisson_ratio = nu;
+  solid.alpha = 1;
+  solid.beta = 1;
+  solid.artificial_stress = c.artificial_stress;
+  solid.stress_epsilon = c.stress_epsilon;
+  solid.correct_gradient = c.correct_gradient;
+  solid.formulation = c.formulation;
+  solid.h_over_dx = c.solid_h_over_dx;
+  const double c0 = solid.sound_speed(2);
   const double k = kL / L;
   const double omega = std::sqrt(E * H * H * std::pow(k, 4) / (12 * rho * (1 - nu * nu)));
-  GridSpec<double, 2> grid;
-  grid.lower = {-5 * dx, -L};
-  grid.upper = {L + 5 * dx, L};
-  grid.cutoff = m.cutoff();
+  GridSpec<double, 2> box;
+  box.lower = {-5 * dx, -L};
+  box.upper = {L + 5 * dx, L};
+  auto setup = test::setup(dx, box);
+  setup.resolution.h_over_dx = c.h_over_dx;
+  graph::Model<double, 2> m(setup, physics::Modules::of(physics::SolidModule{solid}));
+  const auto grid = m.ctx().grid;
   physics::ParticleSet<double, 2> set;
   set.add_box({0, -H / 2}, {L, H / 2}, dx, Phase::biofilm, rho);
   set.add_box({-3 * dx, -H / 2}, {0, H / 2}, dx, Phase::biofilm, rho, {}, flag::prescribed);
@@ -97,7 +96,7 @@ CantileverResult run_cantilever(const Cantilever& c) {
   }
   CellList<double, 2> cells(grid);
   graph::VelocityVerlet<double, 2> vv(buf, cells, m.integrator_settings());
-  m.install(vv, grid);
+  m.install(vv);
   vv.initialise();
   const auto rule = m.time_step_rule(1.0);
   CantileverResult r;
@@ -290,9 +289,9 @@ TEST_CASE("objectivity: a pre-stressed block in rigid rotation carries its stres
     const double x = buf.span<field::Position>(0)[i], y = buf.span<field::Position>(1)[i];
     buf.span<field::Velocity>(0)[i] = -omega * y;
     buf.span<field::Velocity>(1)[i] = omega * x;
-    buf.span<field::Stress>(0)[i] = s;
-    buf.span<field::Stress>(1)[i] = -s;
-    buf.span<field::Stress>(2)[i] = t;
+    buf.span<physics::field::Stress>(0)[i] = s;
+    buf.span<physics::field::Stress>(1)[i] = -s;
+    buf.span<physics::field::Stress>(2)[i] = t;
   }
   const auto kernel = SmoothingKernel<double, 2>::from_spacing(dx);
   GridSpec<double, 2> grid;
@@ -302,8 +301,8 @@ TEST_CASE("objectivity: a pre-stressed block in rigid rotation carries its stres
   CellList<double, 2> cells(grid);
   graph::VelocityVerlet<double, 2>::Settings settings;
   settings.skin = 0.1 * dx;
-  settings.update_stress = true;
   graph::VelocityVerlet<double, 2> vv(buf, cells, settings);
+  vv.add_update<physics::field::Stress, physics::field::StressRate>();
   vv.add_rate_stage(physics::SolidRatesStage<double, 2>{kernel, 1000, true});
   vv.add_rate_stage(physics::JaumannStressRate<double, 2>{solid.shear_modulus()});
   vv.add_force_stage(Centripetal{omega, {0, 0}});
@@ -313,8 +312,9 @@ TEST_CASE("objectivity: a pre-stressed block in rigid rotation carries its stres
     vv.step(dt);
   double worst = 0, worst_invariant = 0;
   for (std::size_t i = 0; i < buf.size(); ++i) {
-    const double sxx = buf.span<field::Stress>(0)[i], syy = buf.span<field::Stress>(1)[i],
-                 sxy = buf.span<field::Stress>(2)[i];
+    const double sxx = buf.span<physics::field::Stress>(0)[i],
+                 syy = buf.span<physics::field::Stress>(1)[i],
+                 sxy = buf.span<physics::field::Stress>(2)[i];
     worst = std::max({worst, std::abs(sxx + t), std::abs(syy - t), std::abs(sxy - s)});
     worst_invariant = std::max(
         worst_invariant, std::abs(sxx * sxx + syy * syy + 2 * sxy * sxy - 2 * (s * s + t * t)));
@@ -340,13 +340,11 @@ template <int Dim>
 double tension_slope(double E, double nu, double* strain_out = nullptr) {
   const double dx = 0.01, rho = 1000, rate = 2e-3, t_end = 0.5;
   const int nx = 40, nt = 8;
-  graph::SolidModel<double, Dim> m;
-  m.solid.rho0 = rho;
-  m.solid.youngs_modulus = E;
-  m.solid.poisson_ratio = nu;
-  m.solid.plane = physics::PlaneModel::plane_stress; // 2D: uniaxial stress, slope E
-  m.dx = dx;
-  m.skin = 0.1 * dx;
+  physics::SolidParams solid;
+  solid.rho0 = rho;
+  solid.youngs_modulus = E;
+  solid.poisson_ratio = nu;
+  solid.plane = physics::PlaneModel::plane_stress; // 2D: uniaxial stress, slope E
   using Vec = std::array<double, Dim>;
   Vec lo, hi, cap_lo, cap_hi;
   lo.fill(-nt * dx / 2);
@@ -369,13 +367,14 @@ double tension_slope(double E, double nu, double* strain_out = nullptr) {
     for (int d = 0; d < Dim; ++d)
       buf.template span<field::Velocity>(d)[i] =
           rate * (d == 0 ? 1.0 : -nu) * buf.template span<field::Position>(d)[i];
-  GridSpec<double, Dim> grid;
-  grid.lower.fill(-0.5);
-  grid.upper.fill(0.5);
-  grid.cutoff = m.cutoff();
-  CellList<double, Dim> cells(grid);
+  GridSpec<double, Dim> box;
+  box.lower.fill(-0.5);
+  box.upper.fill(0.5);
+  graph::Model<double, Dim> m(test::setup(dx, box),
+                              physics::Modules::of(physics::SolidModule{solid}));
+  CellList<double, Dim> cells(m.ctx().grid);
   graph::VelocityVerlet<double, Dim> vv(buf, cells, m.integrator_settings());
-  m.install(vv, grid);
+  m.install(vv);
   vv.initialise();
   const double dt = physics::stable_time_step(m.time_step_rule(), rate, 0);
   double sxy = 0, sxx = 0; // least squares through the origin: slope = sum(e s) / sum(e e)
@@ -392,7 +391,8 @@ double tension_slope(double E, double nu, double* strain_out = nullptr) {
             central && std::abs(buf.template span<field::Position>(d)[i]) < nt * dx / 2 - 2 * dx;
       if (!central)
         continue;
-      sum += buf.template span<field::Stress>(0)[i] - buf.template span<field::Pressure>()[i];
+      sum +=
+          buf.template span<physics::field::Stress>(0)[i] - buf.template span<field::Pressure>()[i];
       ++n;
     }
     const double sigma = sum / n;
@@ -429,33 +429,33 @@ TEST_CASE("free body: total momentum is conserved to round-off, angular momentum
   for (const auto formulation : {physics::SolidFormulation::updated_lagrangian,
                                  physics::SolidFormulation::total_lagrangian}) {
     CAPTURE(int(formulation));
-    graph::SolidModel<double, 2> m;
-    m.solid.formulation = formulation;
-    m.solid.rho0 = 1000;
-    m.solid.youngs_modulus = 1e6;
-    m.solid.poisson_ratio = 0.3;
-    m.dx = 0.01;
-    m.skin = 0.001;
+    physics::SolidParams solid;
+    solid.formulation = formulation;
+    solid.rho0 = 1000;
+    solid.youngs_modulus = 1e6;
+    solid.poisson_ratio = 0.3;
+    GridSpec<double, 2> box;
+    box.lower = {-0.5, -0.5};
+    box.upper = {0.5, 0.5};
+    graph::Model<double, 2> m(test::setup(0.01, box),
+                              physics::Modules::of(physics::SolidModule{solid}));
+    const auto grid = m.ctx().grid;
     physics::ParticleSet<double, 2> set;
     set.add_box({-0.1, -0.05}, {0.1, 0.05}, 0.01, Phase::biofilm, 1000);
     ParticleBuffer<double, 2> buf;
     set.write(buf);
     std::mt19937 rng(3);
     std::uniform_real_distribution<double> u(-1, 1);
-    const double c0 = m.solid.sound_speed(2);
+    const double c0 = solid.sound_speed(2);
     for (std::size_t i = 0; i < buf.size(); ++i) {
       for (int d = 0; d < 2; ++d)
         buf.span<field::Velocity>(d)[i] = 0.01 * c0 * u(rng);
       for (int c = 0; c < 4; ++c)
-        buf.span<field::Stress>(c)[i] = 1e3 * u(rng);
+        buf.span<physics::field::Stress>(c)[i] = 1e3 * u(rng);
     }
-    GridSpec<double, 2> grid;
-    grid.lower = {-0.5, -0.5};
-    grid.upper = {0.5, 0.5};
-    grid.cutoff = m.cutoff();
     CellList<double, 2> cells(grid);
     graph::VelocityVerlet<double, 2> vv(buf, cells, m.integrator_settings());
-    m.install(vv, grid);
+    m.install(vv);
     vv.initialise();
     auto totals = [&] {
       std::array<double, 5> t{}; // px, py, Lz, sum m |r| |v|, kinetic energy
@@ -501,27 +501,24 @@ TEST_CASE("a solid block resting on a wall of dummy particles carries its weight
   // ramped in over 0.2 s, run to t = 1. Expected: sigma_yy = -rho g (H - y) inside (a column
   // under its own weight), no particle below the wall's surface, the block at rest.
   const double dx = 0.01, H = 0.1, W = 0.2, rho = 1000, g = 9.81;
-  graph::SolidModel<double, 2> m;
-  m.solid.rho0 = rho;
-  m.solid.youngs_modulus = 1e6;
-  m.solid.poisson_ratio = 0.3;
-  m.dx = dx;
-  m.skin = 0.1 * dx;
-  m.g = {0, -g};
-  m.g_ramp = 0.2;
-  m.wall_rest_density = rho;
+  physics::SolidParams solid;
+  solid.rho0 = rho;
+  solid.youngs_modulus = 1e6;
+  solid.poisson_ratio = 0.3;
+  GridSpec<double, 2> box;
+  box.lower = {-0.1, -0.1};
+  box.upper = {0.3, 0.3};
+  graph::Model<double, 2> m(test::setup(dx, box, test::gravity({0, -g, 0}, 0.2)),
+                            physics::Modules::of(physics::SolidModule{solid}));
+  const auto grid = m.ctx().grid;
   physics::ParticleSet<double, 2> set;
   set.add_box({0, 0}, {W, H}, dx, Phase::biofilm, rho);
   set.add_walls({-4 * dx, 0}, {W + 4 * dx, H}, dx, 3, {{false, true}, {false, false}}, rho);
   ParticleBuffer<double, 2> buf;
   set.write(buf);
-  GridSpec<double, 2> grid;
-  grid.lower = {-0.1, -0.1};
-  grid.upper = {0.3, 0.3};
-  grid.cutoff = m.cutoff();
   CellList<double, 2> cells(grid);
   graph::VelocityVerlet<double, 2> vv(buf, cells, m.integrator_settings());
-  m.install(vv, grid);
+  m.install(vv);
   vv.initialise();
   const auto rule = m.time_step_rule();
   bool crossed = false;
@@ -541,7 +538,7 @@ TEST_CASE("a solid block resting on a wall of dummy particles carries its weight
                     std::hypot(buf.span<field::Velocity>(0)[i], buf.span<field::Velocity>(1)[i]));
     if (x < 0.3 * W || x > 0.7 * W || y > H - 3 * dx) // away from the free corners and top
       continue;
-    const double syy = buf.span<field::Stress>(1)[i] - buf.span<field::Pressure>()[i];
+    const double syy = buf.span<physics::field::Stress>(1)[i] - buf.span<field::Pressure>()[i];
     worst = std::max(worst, std::abs(syy + rho * g * (H - y)) / (rho * g * H));
   }
   MESSAGE("block on a wall at t = 1: largest |sigma_yy + rho g (H - y)| = "
@@ -556,33 +553,28 @@ TEST_CASE("fluid and solid stages in one graph: apart, each evolves as it does a
   // With no pair between them, one graph holding both models must give what each gives on
   // its own (re-sorting before every pass, so the order depends on positions only).
   const double dx = 0.01;
-  graph::FluidModel<double, 2> fm;
-  fm.fluid.rho0 = 1000;
-  fm.fluid.dynamic_viscosity = 1e-2;
-  fm.fluid.sound_speed = physics::sound_speed_for(0, 9.81, 0.1);
-  fm.dx = dx;
-  fm.g = {0, -9.81};
-  graph::SolidModel<double, 2> sm;
-  sm.solid.youngs_modulus = 1e5;
-  sm.dx = dx;
-  sm.g = {0, -9.81};
-  sm.with_guard = false; // the fluid model's guard covers every particle
-  GridSpec<double, 2> grid;
-  grid.lower = {-0.1, -0.1};
-  grid.upper = {1.0, 1.0};
-  grid.cutoff = fm.cutoff();
-  auto run = [&](bool fluid, bool solid, ParticleBuffer<double, 2>& buf) {
-    test::build_apart_scene(fluid, solid, dx, buf);
-    CellList<double, 2> cells(grid);
-    auto settings = solid ? sm.integrator_settings() : fm.integrator_settings();
-    graph::VelocityVerlet<double, 2> vv(buf, cells, settings);
-    if (fluid)
-      fm.install(vv, grid);
-    if (solid) {
-      auto s = sm;
-      s.with_guard = !fluid;
-      s.install(vv, grid);
-    }
+  physics::FluidParams fluid;
+  fluid.rho0 = 1000;
+  fluid.dynamic_viscosity = 1e-2;
+  fluid.sound_speed = physics::sound_speed_for(0, 9.81, 0.1);
+  physics::SolidParams solid;
+  solid.rho0 = 1000;
+  solid.youngs_modulus = 1e5;
+  GridSpec<double, 2> box;
+  box.lower = {-0.1, -0.1};
+  box.upper = {1.0, 1.0};
+  const auto setup = test::setup(dx, box, test::gravity({0, -9.81, 0}));
+  auto run = [&](bool fluid_on, bool solid_on, ParticleBuffer<double, 2>& buf) {
+    test::build_apart_scene(fluid_on, solid_on, dx, buf);
+    physics::Modules modules;
+    modules.get<physics::FluidModule>().params = fluid;
+    modules.get<physics::SolidModule>().params = solid;
+    modules.set_enabled<physics::FluidModule>(fluid_on);
+    modules.set_enabled<physics::SolidModule>(solid_on); // no interface: they never meet
+    graph::Model<double, 2> m(setup, modules);
+    CellList<double, 2> cells(m.ctx().grid);
+    graph::VelocityVerlet<double, 2> vv(buf, cells, m.integrator_settings());
+    m.install(vv);
     vv.initialise();
     for (int k = 0; k < 40; ++k)
       vv.step(2e-5);
@@ -630,7 +622,7 @@ TEST_CASE("corrected velocity gradient on a plate: exact for linear fields up to
     }
     auto view = buf.view<In<field::Position>, In<field::Velocity>, In<field::Mass>,
                          In<field::Density>, In<field::PhaseTag>, Out<field::VelocityGradient>,
-                         Out<field::GradientCorrection>, Out<field::DensityRate>>();
+                         Out<physics::field::GradientCorrection>, Out<field::DensityRate>>();
     physics::solid_rates(cells, kernel, view, 1000.0, true, Backend::simd,
                          physics::CellBlock{0, cells.cell_count()});
   };

@@ -1,6 +1,7 @@
 // The total-Lagrangian solid (physics/total_lagrangian.hpp): its sums against exact answers.
-#include "biosph/graph/solid_model.hpp"
+#include "biosph/graph/parallel.hpp"
 #include "biosph/physics/geometry.hpp"
+#include "biosph/physics/solid.hpp"
 #include "biosph/physics/total_lagrangian.hpp"
 
 #include <doctest/doctest.h>
@@ -44,7 +45,8 @@ struct AffineBlock {
     for (std::size_t i = 0; i < buf.size(); ++i) {
       const double X = buf.span<field::Position>(0)[i], Y = buf.span<field::Position>(1)[i];
       const double x = G[0][0] * X + G[0][1] * Y + 0.003, y = G[1][0] * X + G[1][1] * Y;
-      buf.span<field::ReferencePosition>(0)[i] = std::fmod(X, period); // either image will do
+      buf.span<physics::field::ReferencePosition>(0)[i] =
+          std::fmod(X, period); // either image will do
       buf.span<field::Position>(0)[i] = x - period * std::floor(x / period);
       buf.span<field::Position>(1)[i] = y;
       buf.span<field::Velocity>(0)[i] = A[0][0] * x + A[0][1] * y;
@@ -73,7 +75,7 @@ TEST_CASE("total-Lagrangian kinematics: F and L are exact for an affine motion u
   const double trace = AffineBlock::A[0][0] + AffineBlock::A[1][1];
   for (std::size_t i = 0; i < b.buf.size(); ++i) {
     for (int c = 0; c < 4; ++c) {
-      worst_f = std::max(worst_f, std::abs(b.buf.span<field::DeformationGradient>(c)[i] -
+      worst_f = std::max(worst_f, std::abs(b.buf.span<physics::field::DeformationGradient>(c)[i] -
                                            AffineBlock::G[c / 2][c % 2]));
       worst_l = std::max(worst_l, std::abs(b.buf.span<field::VelocityGradient>(c)[i] -
                                            AffineBlock::A[c / 2][c % 2]));
@@ -87,13 +89,13 @@ TEST_CASE("total-Lagrangian kinematics: F and L are exact for an affine motion u
   std::array<double, 4> interior{};
   bool first = true;
   for (std::size_t i = 0; i < b.buf.size(); ++i) {
-    double X = b.buf.span<field::ReferencePosition>(0)[i];
+    double X = b.buf.span<physics::field::ReferencePosition>(0)[i];
     X += X < 0.2 ? AffineBlock::period : 0; // the block's own frame
-    const double Y = b.buf.span<field::ReferencePosition>(1)[i];
+    const double Y = b.buf.span<physics::field::ReferencePosition>(1)[i];
     if (std::abs(X - AffineBlock::period) > 0.03 || std::abs(Y) > 0.01)
       continue;
     for (int c = 0; c < 4; ++c) {
-      const double c0 = b.buf.span<field::GradientCorrection>(c)[i];
+      const double c0 = b.buf.span<physics::field::GradientCorrection>(c)[i];
       if (first)
         interior[c] = c0;
       seam = std::max(seam, std::abs(c0 - interior[c]));
@@ -127,7 +129,7 @@ TEST_CASE("total-Lagrangian hourglass penalty: zero for an affine motion, restor
         block);
     for (std::size_t i = 0; i < b.buf.size(); ++i)
       for (int c = 0; c < 4; ++c) {
-        b.buf.span<field::StressTerm>(c)[i] = 0; // penalty alone
+        b.buf.span<physics::field::StressTerm>(c)[i] = 0; // penalty alone
         b.buf.span<field::Acceleration>(c % 2)[i] = 0;
       }
     physics::reference_momentum(
@@ -184,7 +186,7 @@ std::map<std::uint64_t, std::set<std::uint64_t>> listed_pairs(AffineBlock& b,
   p.generation = view.generation();
   p.id = view.get<field::Id>();
   p.phase = view.get<field::PhaseTag>();
-  p.reference = view.get_all<field::ReferencePosition>();
+  p.reference = view.get_all<physics::field::ReferencePosition>();
   const auto list = b.setting.neighbours->bind(b.kernel, b.setting.period, p);
   std::map<std::uint64_t, std::set<std::uint64_t>> pairs;
   for (auto row = list.rows_begin; row != list.rows_end; ++row) {
@@ -203,7 +205,8 @@ accelerations_by_id(AffineBlock& b, const CellList<double, 2>& cells) {
       all);
   for (std::size_t i = 0; i < b.buf.size(); ++i)
     for (int c = 0; c < 4; ++c) {
-      b.buf.span<field::StressTerm>(c)[i] = 1e3 * (c + 1) * b.buf.span<field::Position>(c % 2)[i];
+      b.buf.span<physics::field::StressTerm>(c)[i] =
+          1e3 * (c + 1) * b.buf.span<field::Position>(c % 2)[i];
       b.buf.span<field::Acceleration>(c % 2)[i] = 0;
     }
   physics::reference_momentum(
@@ -237,12 +240,12 @@ TEST_CASE("total-Lagrangian neighbours: every solid pair inside the reference su
     for (std::size_t j = 0; j < b.buf.size(); ++j) {
       if (j == i || b.buf.span<field::PhaseTag>()[j] != std::uint8_t(Phase::biofilm))
         continue;
-      double X =
-          b.buf.span<field::ReferencePosition>(0)[i] - b.buf.span<field::ReferencePosition>(0)[j];
+      double X = b.buf.span<physics::field::ReferencePosition>(0)[i] -
+                 b.buf.span<physics::field::ReferencePosition>(0)[j];
       const double raw = X;
       X -= AffineBlock::period * std::nearbyint(X / AffineBlock::period);
-      const double Y =
-          b.buf.span<field::ReferencePosition>(1)[i] - b.buf.span<field::ReferencePosition>(1)[j];
+      const double Y = b.buf.span<physics::field::ReferencePosition>(1)[i] -
+                       b.buf.span<physics::field::ReferencePosition>(1)[j];
       if (X * X + Y * Y < support * support) {
         mine.insert(b.buf.span<field::Id>()[j]);
         across_seam += raw != X;
@@ -322,20 +325,21 @@ TEST_CASE("total-Lagrangian neighbours: a pair stretched past the cutoff keeps a
     std::map<std::uint64_t, std::array<double, 8>> by_id; // C0, then F
     for (std::size_t i = 0; i < b.buf.size(); ++i)
       for (int c = 0; c < 4; ++c) {
-        by_id[b.buf.span<field::Id>()[i]][c] = b.buf.span<field::GradientCorrection>(c)[i];
-        by_id[b.buf.span<field::Id>()[i]][4 + c] = b.buf.span<field::DeformationGradient>(c)[i];
+        by_id[b.buf.span<field::Id>()[i]][c] = b.buf.span<physics::field::GradientCorrection>(c)[i];
+        by_id[b.buf.span<field::Id>()[i]][4 + c] =
+            b.buf.span<physics::field::DeformationGradient>(c)[i];
       }
     return by_id;
   };
   const auto unstretched = deform();
   const double stretch = 1.8;
   for (std::size_t i = 0; i < b.buf.size(); ++i) { // x = 1.8 X + 0.01 (wrapped), y = Y
-    double X = b.buf.span<field::ReferencePosition>(0)[i];
+    double X = b.buf.span<physics::field::ReferencePosition>(0)[i];
     X += X < 0.2 ? AffineBlock::period : 0; // the block's own frame, across the seam
     const double x = stretch * X + 0.01;
     b.buf.span<field::Position>(0)[i] =
         x - AffineBlock::period * std::floor(x / AffineBlock::period);
-    b.buf.span<field::Position>(1)[i] = b.buf.span<field::ReferencePosition>(1)[i];
+    b.buf.span<field::Position>(1)[i] = b.buf.span<physics::field::ReferencePosition>(1)[i];
   }
   cells.rebuild(b.buf);
   const auto stretched = deform();
@@ -360,7 +364,8 @@ std::vector<double> pass_outputs(AffineBlock& b, const CellList<double, 2>& cell
                                  const kernels::ParallelFor& parallel) {
   for (std::size_t i = 0; i < b.buf.size(); ++i)
     for (int c = 0; c < 4; ++c)
-      b.buf.span<field::StressTerm>(c)[i] = 1e3 * (c + 1) * b.buf.span<field::Position>(c % 2)[i];
+      b.buf.span<physics::field::StressTerm>(c)[i] =
+          1e3 * (c + 1) * b.buf.span<field::Position>(c % 2)[i];
   const physics::CellBlock all{0, cells.cell_count()};
   for (std::size_t i = 0; i < b.buf.size(); ++i)
     for (int d = 0; d < 2; ++d)
@@ -378,8 +383,8 @@ std::vector<double> pass_outputs(AffineBlock& b, const CellList<double, 2>& cell
   for (std::size_t i = 0; i < b.buf.size(); ++i) {
     for (int c = 0; c < 4; ++c) {
       out.push_back(b.buf.span<field::VelocityGradient>(c)[i]);
-      out.push_back(b.buf.span<field::DeformationGradient>(c)[i]);
-      out.push_back(b.buf.span<field::GradientCorrection>(c)[i]);
+      out.push_back(b.buf.span<physics::field::DeformationGradient>(c)[i]);
+      out.push_back(b.buf.span<physics::field::GradientCorrection>(c)[i]);
     }
     out.push_back(b.buf.span<field::DensityRate>()[i]);
     for (int d = 0; d < 2; ++d)

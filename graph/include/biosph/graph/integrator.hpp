@@ -58,9 +58,7 @@ class VelocityVerlet {
     /// Gravity plus a uniform driving force, its ramp, and the hydrostatic split's p_h
     /// (physics/hydrostatic_field.hpp), under which a = g - (rho_f / rho) g_gravity.
     physics::BodyForce<T, Dim> body_force;
-    bool update_density = true;   ///< rho += dt drho/dt
-    bool update_stress = false;   ///< S += dt dS/dt
-    bool update_nutrient = false; ///< C += dt dC/dt
+    bool update_density = true;   ///< rho += dt drho/dt (other fields: add_update)
     bool sub_cycle_solid = false; ///< the solid takes its own, shorter steps (header comment)
     std::size_t cell_grain = default_cell_grain;
   };
@@ -113,6 +111,21 @@ class VelocityVerlet {
   void add_force_stage(S stage) {
     require_setup("add_force_stage");
     force_stages_.push_back([stage](Pipeline<T, Dim>& p) { p.add(stage); });
+  }
+
+  /// Advances field Value by its rate at every step, f += dt df/dt (Eq. 37), after the rate
+  /// stages and the density; add_solid_update does so in the solid's substeps when it is
+  /// sub-cycled (the deviatoric stress).
+  template <class Value, class Rate>
+  void add_update() {
+    require_setup("add_update");
+    updates_.push_back(&add_rate_update<Value, Rate>);
+  }
+  template <class Value, class Rate>
+  void add_solid_update() {
+    require_setup("add_solid_update");
+    (settings_.sub_cycle_solid ? solid_updates_ : updates_)
+        .push_back(&add_rate_update<Value, Rate>);
   }
 
   /// The solid's stages: with sub_cycle_solid they run in the solid's substeps, otherwise
@@ -171,18 +184,22 @@ class VelocityVerlet {
   static constexpr auto solid = physics::Movers::solid;
   static constexpr auto not_solid = physics::Movers::not_solid;
 
+  using StageAdder = std::function<void(Pipeline<T, Dim>&)>;
+  using UpdateAdder = void (*)(Pipeline<T, Dim>&, physics::Movers);
+  template <class Value, class Rate>
+  static void add_rate_update(Pipeline<T, Dim>& p, physics::Movers movers) {
+    p.add(physics::RateUpdate<T, Dim, Value, Rate>{movers});
+  }
+
   // The updates, drift, state and force stages of one level: every particle when the solid is
   // not sub-cycled; otherwise the fluid's level (not solid) or the solid's substeps (solid).
   void assemble_level(Pipeline<T, Dim>& mid, Pipeline<T, Dim>& forces, Pipeline<T, Dim>& kick,
-                      physics::Movers movers,
-                      const std::vector<std::function<void(Pipeline<T, Dim>&)>>& state,
-                      const std::vector<std::function<void(Pipeline<T, Dim>&)>>& force) {
+                      physics::Movers movers, const std::vector<UpdateAdder>& updates,
+                      const std::vector<StageAdder>& state, const std::vector<StageAdder>& force) {
     if (settings_.update_density)
       mid.add(physics::DensityUpdate<T, Dim>{movers});
-    if (settings_.update_stress && movers != not_solid)
-      mid.add(physics::StressUpdate<T, Dim>{movers});
-    if (settings_.update_nutrient && movers != solid)
-      mid.add(physics::NutrientUpdate<T, Dim>{physics::Movers::all});
+    for (const auto add : updates)
+      add(mid, movers);
     mid.add(physics::HalfDrift<T, Dim>{movers});
     for (const auto& add : state)
       add(forces);
@@ -198,11 +215,12 @@ class VelocityVerlet {
   void assemble() {
     if (!initialised_) {
       if (settings_.sub_cycle_solid) {
-        assemble_level(mid_, forces_, kick_, not_solid, state_stages_, force_stages_);
-        assemble_level(solid_mid_, solid_forces_, solid_kick_, solid, solid_state_stages_,
-                       solid_force_stages_);
+        assemble_level(mid_, forces_, kick_, not_solid, updates_, state_stages_, force_stages_);
+        assemble_level(solid_mid_, solid_forces_, solid_kick_, solid, solid_updates_,
+                       solid_state_stages_, solid_force_stages_);
       } else {
-        assemble_level(mid_, forces_, kick_, physics::Movers::all, state_stages_, force_stages_);
+        assemble_level(mid_, forces_, kick_, physics::Movers::all, updates_, state_stages_,
+                       force_stages_);
       }
       initialised_ = true;
     }
@@ -412,8 +430,9 @@ class VelocityVerlet {
   tbb::task_arena* arena_;
   Pipeline<T, Dim> start_, mid_, forces_, kick_;
   Pipeline<T, Dim> solid_start_, solid_mid_, solid_forces_, solid_kick_; // sub_cycle_solid
-  std::vector<std::function<void(Pipeline<T, Dim>&)>> state_stages_, force_stages_;
-  std::vector<std::function<void(Pipeline<T, Dim>&)>> solid_state_stages_, solid_force_stages_;
+  std::vector<StageAdder> state_stages_, force_stages_;
+  std::vector<StageAdder> solid_state_stages_, solid_force_stages_;
+  std::vector<UpdateAdder> updates_, solid_updates_;
   std::vector<kernels::CellBlock> solid_blocks_; // the cells the solid's substeps run over
   bool initialised_ = false;
   double time_ = 0;

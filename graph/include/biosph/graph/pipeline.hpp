@@ -51,35 +51,25 @@ class StageError : public std::runtime_error {
 };
 
 namespace detail {
-template <class Tag, class List>
-struct field_index;
-template <class Tag, class... Ts>
-struct field_index<Tag, kernels::FieldList<Ts...>> {
-  static constexpr int value = [] {
-    constexpr bool match[] = {std::is_same_v<Tag, Ts>...};
-    for (int k = 0; k < int(sizeof...(Ts)); ++k)
-      if (match[k])
-        return k;
-    return -1;
-  }();
+/// A field a stage reads or writes: its key (compared) and its name (printed).
+struct FieldUse {
+  kernels::FieldKey key;
+  const char* name;
+  bool operator==(const FieldUse& o) const { return key == o.key; }
 };
-
 template <class ViewT>
 struct view_access;
 template <class T, int D, class... A>
 struct view_access<kernels::View<T, D, A...>> {
-  static void collect(std::vector<int>& reads, std::vector<int>& writes) {
+  static void collect(std::vector<FieldUse>& reads, std::vector<FieldUse>& writes) {
     (add<A>(reads, writes), ...);
   }
   template <class Acc>
-  static void add(std::vector<int>& reads, std::vector<int>& writes) {
-    constexpr int id = field_index<typename Acc::tag, kernels::AllFields>::value;
-    static_assert(id >= 0, "a stage's view names a field that ParticleBuffer does not own");
-    (Acc::writable ? writes : reads).push_back(id);
+  static void add(std::vector<FieldUse>& reads, std::vector<FieldUse>& writes) {
+    using Tag = typename Acc::tag;
+    (Acc::writable ? writes : reads).push_back({kernels::field_key<Tag>(), Tag::name});
   }
 };
-
-const char* field_name(int id);
 } // namespace detail
 
 /// A directed edge between stages (by index in insertion order): `from` runs before `to`.
@@ -119,11 +109,18 @@ class Pipeline {
     detail::view_access<typename S::view_type>::collect(node.reads, node.writes);
     constexpr auto granularity = physics::granularity_of<S>();
     node.granularity = granularity;
-    node.body = [this, stage = std::move(stage)](const physics::StepInfo& info,
-                                                 kernels::CellBlock block) {
-      const auto view = physics::make_view<typename S::view_type>(*particles_);
-      cells_->check(view.generation());
-      stage(view, *cells_, block, info);
+    // The view is taken when the stage is added (which adds the fields it declares to the
+    // buffer) and again once per run, before the blocks: taking it per block cost a look-up of
+    // each field per block.
+    using ViewT = typename S::view_type;
+    auto view = std::make_shared<ViewT>(physics::make_view<ViewT>(*particles_));
+    node.prepare = [this, view] {
+      *view = physics::make_view<ViewT>(*particles_);
+      cells_->check(view->generation());
+    };
+    node.body = [this, view, stage = std::move(stage)](const physics::StepInfo& info,
+                                                       kernels::CellBlock block) {
+      stage(*view, *cells_, block, info);
     };
     nodes_.push_back(std::move(node));
     derive_edges();
@@ -234,8 +231,9 @@ class Pipeline {
  private:
   struct Node {
     std::string name;
-    std::vector<int> reads, writes;
+    std::vector<detail::FieldUse> reads, writes;
     physics::Granularity granularity = physics::Granularity::cell_blocks;
+    std::function<void()> prepare; // takes the stage's view of the buffer as it is now
     std::function<void(const physics::StepInfo&, kernels::CellBlock)> body;
   };
   struct Task {
@@ -244,10 +242,14 @@ class Pipeline {
     double seconds = 0; // wall time spent in the task, over all runs
   };
 
-  // Runs stage i on one block; an exception leaves with the stage's name.
-  void run_stage(std::size_t i, kernels::CellBlock block) const {
+  // Runs stage i on one block (or, without a block, takes its view); an exception leaves with
+  // the stage's name.
+  void run_stage(std::size_t i, const kernels::CellBlock* block) const {
     try {
-      nodes_[i].body(info_, block);
+      if (block)
+        nodes_[i].body(info_, *block);
+      else
+        nodes_[i].prepare();
     } catch (const StageError&) {
       throw;
     } catch (const std::exception& e) {
@@ -257,13 +259,16 @@ class Pipeline {
     }
   }
   void run_task(const Task& task) const {
+    for (std::size_t i : task.stages)
+      run_stage(i, nullptr);
     if (nodes_[task.stages[0]].granularity == physics::Granularity::whole) { // a task alone
-      run_stage(task.stages[0], kernels::all_cells(*cells_));
+      const auto all = kernels::all_cells(*cells_);
+      run_stage(task.stages[0], &all);
       return;
     }
     auto run_block = [&](kernels::CellBlock block) {
       for (std::size_t i : task.stages)
-        run_stage(i, block);
+        run_stage(i, &block);
     };
     if (blocks_)
       tbb::parallel_for(std::size_t(0), blocks_->size(),
@@ -275,17 +280,18 @@ class Pipeline {
   static bool edge_order(const StageEdge& x, const StageEdge& y) {
     return x.from != y.from ? x.from < y.from : x.to < y.to;
   }
-  static bool intersect(const std::vector<int>& a, const std::vector<int>& b) {
-    for (int x : a)
-      for (int y : b)
+  static bool intersect(const std::vector<detail::FieldUse>& a,
+                        const std::vector<detail::FieldUse>& b) {
+    for (const auto& x : a)
+      for (const auto& y : b)
         if (x == y)
           return true;
     return false;
   }
-  static std::string names(const std::vector<int>& ids) {
+  static std::string names(const std::vector<detail::FieldUse>& fields) {
     std::string s;
-    for (int id : ids)
-      s += (s.empty() ? "" : ", ") + std::string(detail::field_name(id));
+    for (const auto& f : fields)
+      s += (s.empty() ? "" : ", ") + std::string(f.name);
     return s.empty() ? "-" : s;
   }
 

@@ -3,13 +3,17 @@
 // step until its stopping rule says so. A slow loop's step may run a fast loop to its own rule
 // (the quasi-steady nutrient solve inside a growth step, the relaxation after a mass
 // increment). Callbacks fire every N steps or at multiples of a simulated-time interval -- the
-// loop shortens a step so that it lands on them and on the end time exactly -- outside the
-// step itself, so output and monitoring never run on the hot path.
+// loop shortens a step so that it lands on them and on the end time -- outside the step
+// itself, so output and monitoring never run on the hot path. A run's phases are loops one
+// after another (tools/run_case.cpp): the time callbacks are named, so that their schedule
+// carries over from one loop to the next and into a checkpoint.
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <limits>
+#include <map>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -24,6 +28,9 @@ struct LoopState {
   std::uint64_t step = 0;                                    ///< steps taken
   double dt = 0;                                             ///< size of the last step [s]
   double residual = std::numeric_limits<double>::infinity(); ///< set by the step, if it has one
+  /// The time the coming step must not pass: the end time or the next callback's (the step's
+  /// dt_limit is target - time).
+  double target = std::numeric_limits<double>::infinity();
 };
 
 /// Why a loop stopped.
@@ -43,7 +50,8 @@ inline const char* to_string(StopReason r) {
   return "?";
 }
 
-/// When a loop stops: the first rule that holds after a step (or before the first one).
+/// When a loop stops: the first rule that holds after a step (or before the first one). Times
+/// count as reached within a relative 1e-12 (a clock that adds its steps up lands that close).
 struct StopRule {
   double end_time = std::numeric_limits<double>::infinity();
   std::uint64_t max_steps = std::numeric_limits<std::uint64_t>::max();
@@ -63,6 +71,14 @@ class Loop {
       , step_(std::move(step))
       , rule_(std::move(rule)) {}
 
+  /// The time after a step is read from `now` (an integrator's clock) instead of the loop
+  /// adding the steps up; a step shortened to land on a time then lands where the integrator's
+  /// own sum puts it.
+  Loop& clock(std::function<double()> now) {
+    clock_ = std::move(now);
+    return *this;
+  }
+
   /// Calls f after every n-th step.
   Loop& every_steps(std::uint64_t n, Callback f) {
     if (n == 0)
@@ -71,25 +87,48 @@ class Loop {
     return *this;
   }
   /// Calls f when the clock reaches each multiple of interval (steps are shortened to land on
-  /// them).
-  Loop& every_time(double interval, Callback f) {
-    if (!(interval > 0))
+  /// them). `name` keys the callback in schedule().
+  Loop& every_time(double interval, Callback f, std::string name = {}) {
+    if (!(interval > 0) || !std::isfinite(interval))
       throw std::invalid_argument("loop '" + name_ + "': callback interval must be > 0");
-    time_callbacks_.push_back({interval, 1, std::move(f)});
+    time_callbacks_.push_back({interval, interval, std::move(f), std::move(name)});
     return *this;
   }
 
-  /// Runs from `start` until a stop rule holds; returns why. state() is the final clock.
-  StopReason run(LoopState start = {}) {
+  /// The next time each named time callback is due: what a loop that continues this one (the
+  /// next phase, a run resumed from a checkpoint) passes to run().
+  using Schedule = std::map<std::string, double>;
+  Schedule schedule() const {
+    Schedule s;
+    for (const auto& c : time_callbacks_)
+      if (!c.name.empty())
+        s[c.name] = c.next;
+    return s;
+  }
+
+  /// Runs from `start` until a stop rule holds; returns why. state() is the final clock. A
+  /// callback is next due at the first multiple of its interval after the start, or where
+  /// `schedule` says, if that lies in (start, start + interval] (an interval that changed
+  /// between a checkpoint and its continuation starts afresh). After it fires it is next due an
+  /// interval later (the due times are added up, as a run that lands on them adds its steps).
+  StopReason run(LoopState start = {}, const Schedule& schedule = {}) {
     state_ = start;
-    for (auto& c : time_callbacks_) // first multiple strictly after the start time
-      c.next = std::uint64_t(state_.time / c.interval) + 1;
+    started_at_ = start.step;
+    const double t0 = state_.time;
+    for (auto& c : time_callbacks_) {
+      c.next = (std::floor(t0 / c.interval * (1 + 1e-12)) + 1) * c.interval;
+      const auto it = c.name.empty() ? schedule.end() : schedule.find(c.name);
+      if (it != schedule.end() && it->second > t0 * (1 + 1e-12) &&
+          it->second <= t0 + c.interval * (1 + 1e-9))
+        c.next = it->second;
+    }
     while (true) {
       if (auto reason = stop_reason())
         return *reason;
-      double target = rule_.end_time; // the next time the clock must hit exactly
+      double target = rule_.end_time; // the next time the clock must hit
       for (const auto& c : time_callbacks_)
-        target = std::min(target, double(c.next) * c.interval);
+        target = std::min(target, c.next);
+      state_.target = target;
       const double limit = target - state_.time;
       const double dt = step_(state_, limit);
       if (!(dt > 0) || dt > limit * (1 + 1e-12))
@@ -97,16 +136,15 @@ class Loop {
                                " (limit " + std::to_string(limit) + ")");
       state_.dt = dt;
       ++state_.step;
-      state_.time = dt >= limit ? target : state_.time + dt;
+      state_.time = clock_ ? clock_() : dt >= limit ? target : state_.time + dt;
       for (auto& c : step_callbacks_)
         if (state_.step % c.every == 0)
           c.f(state_);
       for (auto& c : time_callbacks_) {
-        const double due = double(c.next) * c.interval;
-        if (state_.time >= due) {
+        if (state_.time >= reached(c.next)) {
           c.f(state_);
-          while (double(c.next) * c.interval <= state_.time)
-            ++c.next;
+          while (reached(c.next) <= state_.time)
+            c.next += c.interval;
         }
       }
     }
@@ -116,12 +154,15 @@ class Loop {
   const std::string& name() const { return name_; }
 
  private:
+  // A time t counts as reached by a clock at or past t (1 - 1e-12).
+  static double reached(double t) { return t * (1 - 1e-12); }
+
   std::optional<StopReason> stop_reason() const {
     if (rule_.residual_tolerance > 0 && state_.residual < rule_.residual_tolerance)
       return StopReason::converged;
-    if (rule_.predicate && state_.step > 0 && rule_.predicate(state_))
+    if (rule_.predicate && state_.step > started_at_ && rule_.predicate(state_))
       return StopReason::predicate;
-    if (state_.time >= rule_.end_time)
+    if (state_.time >= reached(rule_.end_time))
       return StopReason::end_time;
     if (state_.step >= rule_.max_steps)
       return StopReason::step_budget;
@@ -134,14 +175,17 @@ class Loop {
   };
   struct TimeCallback {
     double interval;
-    std::uint64_t next;
+    double next; // when it is next due [s]
     Callback f;
+    std::string name;
   };
 
   std::string name_;
   Step step_;
   StopRule rule_;
+  std::function<double()> clock_;
   LoopState state_;
+  std::uint64_t started_at_ = 0;
   std::vector<StepCallback> step_callbacks_;
   std::vector<TimeCallback> time_callbacks_;
 };

@@ -62,35 +62,22 @@ struct Field {
   static constexpr int components(int dim) { return component_count(S, dim); }
 };
 
+// The fields every particle model has: the kernels' own operators and the integrator use them.
+// A physics module declares the fields it adds in its own header, the same way; a buffer holds
+// a field once a stage or the model asks for it (ParticleBuffer::add).
 // clang-format off
-struct Position         : Field<Shape::vector>           { static constexpr const char* name = "position"; };
-struct Velocity         : Field<Shape::vector>           { static constexpr const char* name = "velocity"; };
-struct Acceleration     : Field<Shape::vector>           { static constexpr const char* name = "acceleration"; };
-struct Mass             : Field<Shape::scalar>           { static constexpr const char* name = "mass"; };
-struct Density          : Field<Shape::scalar>           { static constexpr const char* name = "density"; };
-struct DensityRate      : Field<Shape::scalar>           { static constexpr const char* name = "density_rate"; };
-struct Pressure         : Field<Shape::scalar>           { static constexpr const char* name = "pressure"; };
-struct ReferencePressure: Field<Shape::scalar>           { static constexpr const char* name = "reference_pressure"; };
-struct Stress           : Field<Shape::symmetric_tensor> { static constexpr const char* name = "deviatoric_stress"; };
-struct StressRate       : Field<Shape::symmetric_tensor> { static constexpr const char* name = "deviatoric_stress_rate"; };
-struct ArtificialStress : Field<Shape::symmetric_tensor> { static constexpr const char* name = "artificial_stress"; };
-struct VelocityGradient : Field<Shape::tensor>           { static constexpr const char* name = "velocity_gradient"; };
-struct GradientCorrection : Field<Shape::tensor>         { static constexpr const char* name = "gradient_correction"; };
-struct StressTerm       : Field<Shape::tensor>           { static constexpr const char* name = "stress_term"; };
-// the total-Lagrangian solid (physics/total_lagrangian.hpp): X where the particle was made, F = dx/dX
-struct ReferencePosition: Field<Shape::vector>           { static constexpr const char* name = "reference_position"; };
-struct DeformationGradient : Field<Shape::tensor>        { static constexpr const char* name = "deformation_gradient"; };
-struct MirrorVelocity   : Field<Shape::vector>           { static constexpr const char* name = "mirror_velocity"; };
-// a solid particle as the fluid sees it, a moving wall (MODEL.md sec. 7): p_w and rho_w
-struct InterfacePressure: Field<Shape::scalar>           { static constexpr const char* name = "interface_pressure"; };
-struct InterfaceDensity : Field<Shape::scalar>           { static constexpr const char* name = "interface_density"; };
-// the fluid's force on a solid particle per unit mass, kept apart when the solid is sub-cycled
-struct InterfaceAcceleration : Field<Shape::vector>      { static constexpr const char* name = "interface_acceleration"; };
-struct Nutrient         : Field<Shape::scalar>           { static constexpr const char* name = "nutrient"; };
-struct NutrientRate     : Field<Shape::scalar>           { static constexpr const char* name = "nutrient_rate"; };
-struct PhaseTag         : Field<Shape::scalar, FieldKind::u8>  { static constexpr const char* name = "phase"; };
-struct Flags            : Field<Shape::scalar, FieldKind::u8>  { static constexpr const char* name = "flags"; };
-struct Id               : Field<Shape::scalar, FieldKind::u64> { static constexpr const char* name = "id"; };
+struct Position         : Field<Shape::vector>           { static constexpr const char* name = "position"; static constexpr const char* units = "m"; };
+struct Velocity         : Field<Shape::vector>           { static constexpr const char* name = "velocity"; static constexpr const char* units = "m/s"; };
+struct Acceleration     : Field<Shape::vector>           { static constexpr const char* name = "acceleration"; static constexpr const char* units = "m/s^2"; };
+struct Mass             : Field<Shape::scalar>           { static constexpr const char* name = "mass"; static constexpr const char* units = "kg (per m of depth in 2D)"; };
+struct Density          : Field<Shape::scalar>           { static constexpr const char* name = "density"; static constexpr const char* units = "kg/m^3"; };
+struct DensityRate      : Field<Shape::scalar>           { static constexpr const char* name = "density_rate"; static constexpr const char* units = "kg/m^3/s"; };
+struct Pressure         : Field<Shape::scalar>           { static constexpr const char* name = "pressure"; static constexpr const char* units = "Pa"; };
+// L^{ij} = dv^i/dx^j, the velocity-gradient operator's output (operators.hpp)
+struct VelocityGradient : Field<Shape::tensor>           { static constexpr const char* name = "velocity_gradient"; static constexpr const char* units = "1/s"; };
+struct PhaseTag         : Field<Shape::scalar, FieldKind::u8>  { static constexpr const char* name = "phase"; static constexpr const char* units = "0 fluid, 1 biofilm, 2 wall, 3 detached"; };
+struct Flags            : Field<Shape::scalar, FieldKind::u8>  { static constexpr const char* name = "flags"; static constexpr const char* units = "bits (kernels::flag)"; };
+struct Id               : Field<Shape::scalar, FieldKind::u64> { static constexpr const char* name = "id"; static constexpr const char* units = "1"; };
 // clang-format on
 
 } // namespace field
@@ -99,15 +86,10 @@ struct Id               : Field<Shape::scalar, FieldKind::u64> { static constexp
 template <class... Tags>
 struct FieldList {};
 
-/// Every field a ParticleBuffer owns.
-using AllFields =
+/// The fields every ParticleBuffer holds from the start.
+using CoreFields =
     FieldList<field::Position, field::Velocity, field::Acceleration, field::Mass, field::Density,
-              field::DensityRate, field::Pressure, field::ReferencePressure, field::Stress,
-              field::StressRate, field::ArtificialStress, field::VelocityGradient,
-              field::GradientCorrection, field::StressTerm, field::ReferencePosition,
-              field::DeformationGradient, field::MirrorVelocity, field::InterfacePressure,
-              field::InterfaceDensity, field::InterfaceAcceleration, field::Nutrient,
-              field::NutrientRate, field::PhaseTag, field::Flags, field::Id>;
+              field::DensityRate, field::Pressure, field::PhaseTag, field::Flags, field::Id>;
 
 /// The C++ type that stores one component of field Tag when the simulation runs in Real.
 template <class Tag, class RealT>
@@ -119,8 +101,40 @@ using value_t =
 template <class T>
 concept FieldTag = requires {
   { T::name } -> std::convertible_to<const char*>;
+  { T::units } -> std::convertible_to<const char*>;
   { T::kind } -> std::convertible_to<FieldKind>;
   { T::components(3) } -> std::convertible_to<int>;
+};
+
+/// A field's identity at run time: the address of its tag's name (an inline variable, so one
+/// address in the whole program), compared by pointer where a hot path looks a field up.
+using FieldKey = const void*;
+template <FieldTag Tag>
+FieldKey field_key() {
+  return &Tag::name;
+}
+
+/// What a buffer knows of a field without its tag: for checkpoints, snapshots and messages.
+struct FieldInfo {
+  FieldKey key = nullptr;
+  const char* name = "";
+  const char* units = "";
+  FieldKind kind = FieldKind::real;
+  field::Shape shape = field::Shape::scalar;
+  int components = 1;
+};
+
+/// How a field starts when a buffer adds it or gets new particles (ParticleSet::write): zero,
+/// unless its tag says `using initial_copy_of = OtherTag;` (a copy of that field, e.g. a
+/// reference position) or `static constexpr bool initial_identity = true;` (a tensor field
+/// that starts as the identity, e.g. a deformation gradient).
+template <class Tag>
+concept CopiedAtStart = requires {
+  typename Tag::initial_copy_of;
+};
+template <class Tag>
+concept IdentityAtStart = requires {
+  requires Tag::initial_identity;
 };
 
 } // namespace biosph::kernels

@@ -325,10 +325,10 @@ void run_gather_pass(const Cells& cells, const SmoothingKernel<T, Dim>& kernel, 
   });
 }
 
-// --- reduce: max over particles (time-step rules)
-// ------------------------------------------------- A reduction evaluator R provides `auto load(k,
-// loader)` and `V operator()(const Side&)`, the per-particle value. max is exact in any order, so
-// the result never depends on the split.
+// --- reduce: max over particles (time-step rules) ------------------------------------------------
+
+// A reduction evaluator R provides `auto load(k, loader)` and `V operator()(const Side&)`, the
+// per-particle value. max is exact in any order, so the result never depends on the split.
 
 /// Largest R-value over particles [begin, end), scalar reference (lowest() if empty).
 template <class Red, Real T>

@@ -8,9 +8,11 @@
 
 #include <xsimd/xsimd.hpp>
 
+#include <algorithm>
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -238,22 +240,71 @@ class View {
 // --- The owning buffer ---------------------------------------------------------------------------
 
 namespace detail {
+/// One field's arrays, one per component, behind a tag-free interface so that a buffer can hold
+/// any set of fields (a physics module adds its own without touching kernels/).
+template <class RealT>
+struct ColumnBase {
+  virtual ~ColumnBase() = default;
+  virtual std::unique_ptr<ColumnBase> clone() const = 0;
+  virtual FieldInfo info() const = 0;
+  virtual void resize(std::size_t padded) = 0;
+  virtual void permute(const Permutation& p, const ParallelFor& parallel,
+                       AlignedVector<RealT>& scratch_real, AlignedVector<std::uint8_t>& scratch_u8,
+                       AlignedVector<std::uint64_t>& scratch_u64) = 0;
+  /// The raw bytes of component c's first n values (checkpoints).
+  virtual std::span<std::byte> bytes(int c, std::size_t n) = 0;
+};
+
 template <class Tag, class RealT, int Dim>
-struct Column {
+struct Column final : ColumnBase<RealT> {
   using value = value_t<Tag, RealT>;
   std::array<AlignedVector<value>, Tag::components(Dim)> data;
+
+  std::unique_ptr<ColumnBase<RealT>> clone() const override {
+    return std::make_unique<Column>(*this);
+  }
+  FieldInfo info() const override {
+    return {field_key<Tag>(), Tag::name, Tag::units, Tag::kind, Tag::shape, Tag::components(Dim)};
+  }
+  void resize(std::size_t padded) override {
+    for (auto& v : data)
+      v.resize(padded);
+  }
+  void permute(const Permutation& p, const ParallelFor& parallel,
+               AlignedVector<RealT>& scratch_real, AlignedVector<std::uint8_t>& scratch_u8,
+               AlignedVector<std::uint64_t>& scratch_u64) override {
+    for (auto& v : data) {
+      if constexpr (std::is_same_v<value, RealT>)
+        p.apply_in_place(v, scratch_real, parallel);
+      else if constexpr (std::is_same_v<value, std::uint8_t>)
+        p.apply_in_place(v, scratch_u8, parallel);
+      else
+        p.apply_in_place(v, scratch_u64, parallel);
+    }
+  }
+  std::span<std::byte> bytes(int c, std::size_t n) override {
+    return std::as_writable_bytes(std::span<value>(data[std::size_t(c)].data(), n));
+  }
 };
-template <class RealT, int Dim, class List>
-struct ColumnsOf;
+
 template <class RealT, int Dim, class... Tags>
-struct ColumnsOf<RealT, Dim, FieldList<Tags...>> {
-  using type = std::tuple<Column<Tags, RealT, Dim>...>;
-};
+void add_columns(FieldList<Tags...>, auto& buffer) {
+  (buffer.template add<Tags>(), ...);
+}
 } // namespace detail
 
-/// Owns one aligned, padded array per component of every field in AllFields. Reordering goes
-/// through apply(), which permutes every field and advances generation(), so that a cell list
-/// built for the old order is detected as stale instead of silently giving wrong neighbours.
+/// A field that a buffer was asked for but does not hold (a const access before any stage or
+/// model added it).
+class MissingField : public std::logic_error {
+  using std::logic_error::logic_error;
+};
+
+/// Owns one aligned, padded array per component of each field it holds: the core fields from
+/// the start (CoreFields), any other field once add<Tag>() is called (a stage's view adds what
+/// it declares when a pipeline takes the stage, a model adds its modules' fields). Adding a field
+/// moves no other array, so views and cell lists stay valid. Reordering goes through apply(),
+/// which permutes every field and advances generation(), so that a cell list built for the old
+/// order is detected as stale instead of silently giving wrong neighbours.
 template <Real RealT, int Dim>
 class ParticleBuffer {
   static_assert(Dim == 2 || Dim == 3, "biosph supports 2D and 3D");
@@ -262,7 +313,27 @@ class ParticleBuffer {
   using real_type = RealT;
   static constexpr int dim = Dim;
 
-  explicit ParticleBuffer(std::size_t n = 0) { resize(n); }
+  explicit ParticleBuffer(std::size_t n = 0) {
+    detail::add_columns<RealT, Dim>(CoreFields{}, *this);
+    resize(n);
+  }
+  ParticleBuffer(const ParticleBuffer& other)
+      : n_(other.n_)
+      , generation_(other.generation_)
+      , keys_(other.keys_)
+      , starters_(other.starters_) {
+    for (const auto& c : other.columns_)
+      columns_.push_back(c->clone());
+  }
+  ParticleBuffer& operator=(const ParticleBuffer& other) {
+    if (this != &other) {
+      ParticleBuffer copy(other);
+      *this = std::move(copy);
+    }
+    return *this;
+  }
+  ParticleBuffer(ParticleBuffer&&) noexcept = default;
+  ParticleBuffer& operator=(ParticleBuffer&&) noexcept = default;
 
   std::size_t size() const { return n_; }
   std::uint64_t generation() const { return generation_; }
@@ -271,17 +342,79 @@ class ParticleBuffer {
   /// Capacity is kept when shrinking, so repeated resizes do not reallocate.
   void resize(std::size_t n) {
     n_ = n;
-    for_each_array([&](auto& v) { v.resize(padded_size(n)); });
+    for (auto& c : columns_)
+      c->resize(padded_size(n));
     ++generation_;
   }
 
+  /// Adds field Tag (zero, or as its tag starts it: CopiedAtStart, IdentityAtStart) unless the
+  /// buffer holds it already. Not safe while another thread reads the buffer's field list.
+  template <FieldTag Tag>
+  void add() {
+    if (find(field_key<Tag>()))
+      return;
+    auto column = std::make_unique<detail::Column<Tag, RealT, Dim>>();
+    column->resize(padded_size(n_));
+    keys_.push_back(field_key<Tag>());
+    columns_.push_back(std::move(column));
+    start<Tag>();
+  }
+  /// Adds every field of a list.
+  template <class... Tags>
+  void add(FieldList<Tags...>) {
+    (add<Tags>(), ...);
+  }
+  template <FieldTag Tag>
+  bool has() const {
+    return find(field_key<Tag>()) != nullptr;
+  }
+
+  /// Component c of field Tag; the non-const access adds the field if the buffer lacks it.
   template <FieldTag Tag>
   std::span<value_t<Tag, RealT>> span(int c = 0) {
+    add<Tag>();
     return {column<Tag>().data[c].data(), n_};
   }
   template <FieldTag Tag>
   std::span<const value_t<Tag, RealT>> span(int c = 0) const {
     return {column<Tag>().data[c].data(), n_};
+  }
+
+  /// The fields held, in the order they were added (the core fields first).
+  std::vector<FieldInfo> fields() const {
+    std::vector<FieldInfo> out;
+    for (const auto& c : columns_)
+      out.push_back(c->info());
+    return out;
+  }
+  /// The raw bytes of component c of the field named by key (checkpoints); MissingField if the
+  /// buffer does not hold it.
+  std::span<std::byte> bytes(FieldKey key, int c) {
+    auto* col = find(key);
+    if (!col)
+      throw MissingField("ParticleBuffer::bytes: no such field");
+    return col->bytes(c, n_);
+  }
+  std::span<const std::byte> bytes(FieldKey key, int c) const {
+    return const_cast<ParticleBuffer*>(this)->bytes(key, c);
+  }
+  /// Bytes held per particle, over every field held.
+  std::size_t bytes_per_particle() const {
+    std::size_t b = 0;
+    for (const auto& c : columns_) {
+      const auto f = c->info();
+      b += std::size_t(f.components) * (f.kind == FieldKind::real ? sizeof(RealT)
+                                        : f.kind == FieldKind::u8 ? 1
+                                                                  : 8);
+    }
+    return b;
+  }
+
+  /// Sets every field that starts as a copy or the identity to its start value, for all
+  /// particles (ParticleSet::write calls this after writing the core fields).
+  void start_fields() {
+    for (auto& s : starters_)
+      s(*this);
   }
 
   /// Reorders every field by p (new k <- old p.source(k)) and advances the generation; each
@@ -293,12 +426,13 @@ class ParticleBuffer {
                                   std::to_string(n_));
     if (p.is_identity())
       return; // order unchanged: views and cell lists stay valid
-    for_each_array([&](auto& v) { p.apply_in_place(v, scratch_for(v), parallel); });
+    for (auto& c : columns_)
+      c->permute(p, parallel, scratch_real_, scratch_u8_, scratch_u64_);
     ++generation_;
   }
 
-  /// A view of the declared fields, stamped with the current generation; it refuses to be used
-  /// once the buffer is reordered or resized (StaleView).
+  /// A view of the declared fields (added if the buffer lacks them), stamped with the current
+  /// generation; it refuses to be used once the buffer is reordered or resized (StaleView).
   template <class... Access>
   View<RealT, Dim, Access...> view() {
     View<RealT, Dim, Access...> v(n_, WatchedGeneration{&generation_});
@@ -307,36 +441,51 @@ class ParticleBuffer {
   }
 
  private:
-  template <class Tag>
-  auto& column() {
-    return std::get<detail::Column<Tag, RealT, Dim>>(columns_);
+  detail::ColumnBase<RealT>* find(FieldKey key) const {
+    for (std::size_t k = 0; k < keys_.size(); ++k)
+      if (keys_[k] == key)
+        return columns_[k].get();
+    return nullptr;
   }
   template <class Tag>
-  const auto& column() const {
-    return std::get<detail::Column<Tag, RealT, Dim>>(columns_);
+  detail::Column<Tag, RealT, Dim>& column() const {
+    auto* c = find(field_key<Tag>());
+    if (!c)
+      throw MissingField(std::string("the particle buffer holds no field '") + Tag::name +
+                         "': a stage or the model must add it first");
+    return static_cast<detail::Column<Tag, RealT, Dim>&>(*c);
   }
-  template <class F>
-  void for_each_array(F&& f) {
-    std::apply([&](auto&... col) { (for_components(col, f), ...); }, columns_);
-  }
-  template <class Col, class F>
-  static void for_components(Col& col, F& f) {
-    for (auto& v : col.data)
-      f(v);
+  template <class Tag>
+  void start() {
+    if constexpr (CopiedAtStart<Tag> || IdentityAtStart<Tag>) {
+      auto set = [](ParticleBuffer& b) {
+        for (int c = 0; c < Tag::components(Dim); ++c) {
+          auto out = b.template span<Tag>(c);
+          if constexpr (CopiedAtStart<Tag>) {
+            const auto in = b.template span<typename Tag::initial_copy_of>(c);
+            std::copy(in.begin(), in.end(), out.begin());
+          } else {
+            const bool diagonal = c % (Dim + 1) == 0; // row-major Dim x Dim
+            std::fill(out.begin(), out.end(), diagonal ? RealT(1) : RealT(0));
+          }
+        }
+      };
+      set(*this);
+      starters_.push_back(set);
+    }
   }
   template <class A, class V>
   void bind_all(V& v) {
-    auto& col = column<typename A::tag>();
+    auto& col = (add<typename A::tag>(), column<typename A::tag>());
     for (int c = 0; c < int(col.data.size()); ++c)
       v.template bind<typename A::tag>(c, col.data[c].data());
   }
-  AlignedVector<RealT>& scratch_for(AlignedVector<RealT>&) { return scratch_real_; }
-  AlignedVector<std::uint8_t>& scratch_for(AlignedVector<std::uint8_t>&) { return scratch_u8_; }
-  AlignedVector<std::uint64_t>& scratch_for(AlignedVector<std::uint64_t>&) { return scratch_u64_; }
 
   std::size_t n_ = 0;
   std::uint64_t generation_ = 0;
-  typename detail::ColumnsOf<RealT, Dim, AllFields>::type columns_;
+  std::vector<FieldKey> keys_;
+  std::vector<std::unique_ptr<detail::ColumnBase<RealT>>> columns_;
+  std::vector<void (*)(ParticleBuffer&)> starters_;
   AlignedVector<RealT> scratch_real_;
   AlignedVector<std::uint8_t> scratch_u8_;
   AlignedVector<std::uint64_t> scratch_u64_;

@@ -23,6 +23,7 @@
 #include "biosph/kernels/smoothing_kernel.hpp"
 #include "biosph/physics/hydrostatic_field.hpp"
 #include "biosph/physics/integrator_stages.hpp"
+#include "biosph/physics/schema.hpp"
 #include "biosph/physics/stage.hpp"
 
 #include <array>
@@ -34,7 +35,7 @@
 
 namespace biosph::physics {
 
-namespace fld = kernels::field;
+namespace fld = physics::field;
 using kernels::In;
 using kernels::Out;
 
@@ -44,22 +45,38 @@ using kernels::Out;
 /// for fluid-wall pairs (walls carry no stress, sec. 7); one more pair pass per step.
 enum class ViscousForm { morris, stress };
 
-/// Fluid material and numerics (SI units).
+/// How the fluid starts (MODEL.md sec. 6; physics/hydrostatic.hpp).
+enum class InitialPressure { zero, hydrostatic };
+
+/// c0 = max(10 U_max, 10 sqrt(|g| H)) (MODEL.md sec. 6): Mach < 0.1 and a hydrostatic density
+/// variation below about 1 %.
+inline double sound_speed_for(double max_speed, double gravity, double depth) {
+  return std::max(10 * max_speed, 10 * std::sqrt(std::abs(gravity) * depth));
+}
+
+/// Fluid material and numerics (SI units): the case file's [fluid].
 struct FluidParams {
-  double rho0 = 1000;           ///< reference density [kg/m^3]
-  double sound_speed = 0;       ///< artificial sound speed c0 [m/s] (see sound_speed_for)
-  double gamma = 7;             ///< Tait exponent (Eq. 23)
-  double dynamic_viscosity = 0; ///< mu [Pa s]
+  double rho0 = 1000;              ///< reference density [kg/m^3]
+  double dynamic_viscosity = 1e-3; ///< mu [Pa s]
+  double sound_speed = 0;          ///< artificial sound speed c0 [m/s]; 0: sound_speed_for
+  double max_speed = 0;            ///< the expected largest flow speed U, for c0 [m/s]
+  double depth = 0;                ///< the fluid depth H, for c0 [m]
+  double gamma = 7;                ///< Tait exponent (Eq. 23)
   ViscousForm viscous_form = ViscousForm::morris;
-  /// Solid particles take part as moving walls (MODEL.md sec. 7); set by graph::CoupledModel.
+  InitialPressure initial_pressure = InitialPressure::zero;
+  /// Solid particles take part as moving walls (MODEL.md sec. 7); set by the interface module.
   bool interface_solids = false;
   /// Eq. 28 for an interface solid uses its own lagged acceleration a_s; false drops it. For
   /// rho_s << rho_f the lag turns that term into a feedback of gain ~rho_f/rho_s (MODEL.md
-  /// sec. 6), which this switch removes.
+  /// sec. 6), which this switch removes. Set by the interface module.
   bool interface_acceleration = true;
 
   double b() const { return sound_speed * sound_speed * rho0 / gamma; }
   double kinematic_viscosity() const { return dynamic_viscosity / rho0; }
+  /// c0 as given, or derived from max_speed and depth under gravity |g|.
+  double sound_speed_under(double gravity) const {
+    return sound_speed > 0 ? sound_speed : sound_speed_for(max_speed, gravity, depth);
+  }
   void validate() const {
     auto bad = [](const std::string& what) { throw std::invalid_argument("fluid: " + what); };
     if (!(rho0 > 0) || !std::isfinite(rho0))
@@ -71,13 +88,32 @@ struct FluidParams {
     if (!(dynamic_viscosity >= 0) || !std::isfinite(dynamic_viscosity))
       bad("dynamic viscosity must be >= 0, got " + std::to_string(dynamic_viscosity));
   }
-};
 
-/// c0 = max(10 U_max, 10 sqrt(|g| H)) (MODEL.md sec. 6): Mach < 0.1 and a hydrostatic density
-/// variation below about 1 %.
-inline double sound_speed_for(double max_speed, double gravity, double depth) {
-  return std::max(10 * max_speed, 10 * std::sqrt(std::abs(gravity) * depth));
-}
+  /// The case keys of [fluid] (docs/case-file.md).
+  static const schema::Table<FluidParams>& table() {
+    using namespace schema;
+    static const Table<FluidParams> t{
+        "fluid",
+        {number("density", &FluidParams::rho0, positive(), "kg/m^3", "rest density rho0"),
+         number("viscosity", &FluidParams::dynamic_viscosity, at_least(0), "Pa s",
+                "dynamic viscosity mu"),
+         zero_means(number("sound_speed", &FluidParams::sound_speed, at_least(0), "m/s",
+                           "c0 of the Tait law; 0 derives it as max(10 U, 10 sqrt(g H)) from "
+                           "`max_speed` and `depth` (MODEL.md sec. 6)"),
+                    "derived"),
+         number("max_speed", &FluidParams::max_speed, at_least(0), "m/s",
+                "the expected largest flow speed U"),
+         number("depth", &FluidParams::depth, at_least(0), "m", "the fluid depth H"),
+         choice("viscous_form", &FluidParams::viscous_form, {"morris", "stress"},
+                "MODEL.md sec. 6; docs/fluid.md compares them"),
+         choice("initial_pressure", &FluidParams::initial_pressure, {"zero", "hydrostatic"},
+                "`\"hydrostatic\"`: the fluid starts at the density of p = rho g (top - height), "
+                "top = the highest fluid particle + dx/2 along -g. In a channel closed by a "
+                "plate this also sets the fluid's mass, so that p = 0 at the plate (started at "
+                "rho0 its mean pressure stays zero)")}};
+    return t;
+  }
+};
 
 /// Tait pressure (Eq. 23) of density rho, for a scalar or a batch.
 template <class V>

@@ -91,10 +91,12 @@ class FluxDrive {
   /// The sums in `lanes` interleaved partial sums (particle i adds to lane i % lanes), added
   /// in lane order at the end: the same bits on any machine and thread count, and a loop the
   /// compiler vectorises. One running sum was a chain of dependent adds, 3 % of the example
-  /// 3.1 step, in which the other thread waits (docs/fsi.md, "Throughput").
+  /// 3.1 step, in which the other thread waits (docs/fsi.md, "Throughput"). Not inlined: the
+  /// compiler may fuse m u + s into one multiply-add in one caller and not in another, and the
+  /// sum cancels to a small flux, so the drive and the monitor would read different last bits.
   template <kernels::Real T, int Dim>
-  Sums fluid_sums(const kernels::ParticleBuffer<T, Dim>& buf) const {
-    namespace fld = kernels::field;
+  [[gnu::noinline]] Sums fluid_sums(const kernels::ParticleBuffer<T, Dim>& buf) const {
+    namespace fld = physics::field;
     constexpr std::size_t lanes = 8;
     const auto phase = buf.template span<fld::PhaseTag>();
     const auto m = buf.template span<fld::Mass>();

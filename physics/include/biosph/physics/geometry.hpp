@@ -143,8 +143,10 @@ class ParticleSet {
     return c;
   }
 
-  /// Replaces the buffer's particles with this set (stable ids 0..n-1 in insertion order). The
-  /// set is the reference configuration of a total-Lagrangian solid: X = x, F = I.
+  /// Replaces the buffer's particles with this set (stable ids 0..n-1 in insertion order). Fields
+  /// that start from others take their start values (ParticleBuffer::start_fields): the set is
+  /// the reference configuration of a total-Lagrangian solid (X = x, F = I), a wall's mirrored
+  /// velocity its own.
   void write(kernels::ParticleBuffer<T, Dim>& buf) const {
     namespace f = kernels::field;
     buf.resize(0); // the new particles start from zero in every field
@@ -153,9 +155,6 @@ class ParticleSet {
       for (int a = 0; a < Dim; ++a) {
         buf.template span<f::Position>(a)[i] = x_[i][a];
         buf.template span<f::Velocity>(a)[i] = v_[i][a];
-        buf.template span<f::MirrorVelocity>(a)[i] = v_[i][a];
-        buf.template span<f::ReferencePosition>(a)[i] = x_[i][a];
-        buf.template span<f::DeformationGradient>(a * Dim + a)[i] = T(1);
       }
       buf.template span<f::Mass>()[i] = mass_[i];
       buf.template span<f::Density>()[i] = rho_[i];
@@ -163,6 +162,7 @@ class ParticleSet {
       buf.template span<f::Flags>()[i] = flags_[i];
       buf.template span<f::Id>()[i] = i;
     }
+    buf.start_fields();
   }
 
  private:

@@ -36,7 +36,7 @@ struct Guard {
   template <class Cells>
   void operator()(const view_type& v, const Cells& cells, CellBlock block,
                   const StepInfo& info) const {
-    namespace f = kernels::field;
+    namespace f = physics::field;
     const auto [first, last] = particle_range(cells, block);
     if (all_sound(v, first, last))
       return; // the sweeps below only to name the culprit
@@ -58,7 +58,7 @@ struct Guard {
   // compiler vectorises: x - x == 0 holds for finite x only, and a comparison with NaN is false.
   // The sweeps that name a particle took 2 % of the example 3.1 step, one thread alone.
   bool all_sound(const view_type& v, std::size_t first, std::size_t last) const {
-    namespace f = kernels::field;
+    namespace f = physics::field;
     bool bad = false;
     for (int a = 0; a < Dim; ++a) {
       const T* x = v.template get<f::Position>(a);
@@ -81,7 +81,7 @@ struct Guard {
   }
   [[noreturn]] static void fail(const view_type& v, std::size_t i, const char* what,
                                 const StepInfo& info) {
-    namespace f = kernels::field;
+    namespace f = physics::field;
     std::ostringstream msg;
     msg << "particle " << v.template get<f::Id>()[i] << " " << what << " at step " << info.step
         << " (t = " << info.time << " s), position (";

@@ -34,12 +34,28 @@ struct HydrostaticStart {
   bool reference_pressure = false;   ///< solid: p_ref = p
 };
 
+/// p_ref of every solid particle from the fluid's field at rest (MODEL.md sec. 6).
+template <kernels::Real T, int Dim>
+void set_reference_pressure(kernels::ParticleBuffer<T, Dim>& buf,
+                            const HydrostaticField<Dim>& field) {
+  namespace f = physics::field;
+  const auto phase = buf.template span<f::PhaseTag>();
+  const auto p_ref = buf.template span<f::ReferencePressure>();
+  for (std::size_t i = 0; i < buf.size(); ++i)
+    if (phase[i] == std::uint8_t(kernels::Phase::biofilm)) {
+      std::array<double, Dim> x;
+      for (int a = 0; a < Dim; ++a)
+        x[a] = double(buf.template span<f::Position>(a)[i]);
+      p_ref[i] = T(field.at(x));
+    }
+}
+
 /// Sets what `start` asks for and returns the field it used (none without gravity or fluid).
 template <kernels::Real T, int Dim>
 std::optional<HydrostaticField<Dim>> hydrostatic_start(kernels::ParticleBuffer<T, Dim>& buf,
                                                        const FluidParams& fluid,
                                                        const HydrostaticStart<Dim>& start) {
-  namespace f = kernels::field;
+  namespace f = physics::field;
   HydrostaticField<Dim> field{start.gravity, fluid.rho0, 0};
   if (field.g() == 0)
     return std::nullopt;
@@ -65,9 +81,9 @@ std::optional<HydrostaticField<Dim>> hydrostatic_start(kernels::ParticleBuffer<T
       buf.template span<f::Mass>()[i] = T(rho * volume);
       buf.template span<f::Pressure>()[i] = T(p);
     }
-    if (start.reference_pressure && phase[i] == std::uint8_t(kernels::Phase::biofilm))
-      buf.template span<f::ReferencePressure>()[i] = T(p);
   }
+  if (start.reference_pressure)
+    set_reference_pressure(buf, field);
   return field;
 }
 

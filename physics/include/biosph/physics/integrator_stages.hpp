@@ -11,6 +11,7 @@
 // InterfaceKick at the fluid's step and runs the scheme above on its own particles (Movers).
 // Each is per particle: it touches only the particles of the cells it is given.
 
+#include "biosph/physics/fields.hpp"
 #include "biosph/physics/hydrostatic_field.hpp"
 #include "biosph/physics/stage.hpp"
 
@@ -23,7 +24,7 @@
 
 namespace biosph::physics {
 
-namespace fld = kernels::field;
+namespace fld = physics::field;
 using kernels::In;
 using kernels::Out;
 
@@ -134,8 +135,6 @@ template <kernels::Real T, int Dim>
 using DensityUpdate = RateUpdate<T, Dim, fld::Density, fld::DensityRate>;
 template <kernels::Real T, int Dim>
 using StressUpdate = RateUpdate<T, Dim, fld::Stress, fld::StressRate>;
-template <kernels::Real T, int Dim>
-using NutrientUpdate = RateUpdate<T, Dim, fld::Nutrient, fld::NutrientRate>;
 
 /// a = g for particles that move freely, starting the acceleration of a step (the force
 /// stages then add theirs); a wall keeps its prescribed acceleration. g may be ramped in as in

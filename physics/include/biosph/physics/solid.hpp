@@ -32,6 +32,7 @@
 #include "biosph/kernels/smoothing_kernel.hpp"
 #include "biosph/physics/hydrostatic_field.hpp"
 #include "biosph/physics/integrator_stages.hpp"
+#include "biosph/physics/schema.hpp"
 #include "biosph/physics/stage.hpp"
 
 #include <array>
@@ -44,7 +45,7 @@
 
 namespace biosph::physics {
 
-namespace fld = kernels::field;
+namespace fld = physics::field;
 using kernels::In;
 using kernels::Out;
 
@@ -56,9 +57,14 @@ enum class PlaneModel { plane_strain, plane_stress };
 /// configuration (total Lagrangian, physics/total_lagrangian.hpp). The material law is the same.
 enum class SolidFormulation { updated_lagrangian, total_lagrangian };
 
-/// Elastic solid material and numerics (SI units).
+/// The pressure a solid particle carries at rest (MODEL.md sec. 6, physics/hydrostatic.hpp).
+enum class ReferencePressure { hydrostatic, none };
+
+/// Elastic solid material and numerics (SI units): the case file's [solid].
 struct SolidParams {
-  double rho0 = 1000;              ///< mechanical reference density rho_s [kg/m^3]
+  /// Mechanical reference density rho_s [kg/m^3]; MODEL.md sec. 6: the paper's 30 (a biomass
+  /// concentration), example 3.1 needs about the fluid's.
+  double rho0 = 30;
   double youngs_modulus = 0;       ///< E [Pa]
   double poisson_ratio = 0.3;      ///< nu; clamped to max_poisson_ratio where K needs it
   double max_poisson_ratio = 0.45; ///< MODEL.md sec. 6 (the paper's own remark)
@@ -82,6 +88,9 @@ struct SolidParams {
   /// bends a thin plate closer to the continuum (h = 1.0 dx against 1.2 dx at 8-24 across;
   /// docs/solid.md, "Smoothing length and bending").
   double h_over_dx = 0;
+  /// "hydrostatic": with fluid and gravity each solid particle carries the fluid's pressure at
+  /// rest at its current depth as p_ref; "none": p_ref = 0.
+  ReferencePressure reference_pressure = ReferencePressure::hydrostatic;
 
   /// (E, nu) from a shear modulus G and nu: E = 2 G (1 + nu).
   static SolidParams from_shear_modulus(double G, double nu, double rho0) {
@@ -150,6 +159,68 @@ struct SolidParams {
     if (h_over_dx != 0 && formulation != SolidFormulation::total_lagrangian)
       bad("an own smoothing length needs the total-Lagrangian solid: the updated-Lagrangian one "
           "sums over the cell list at the resolution's h");
+  }
+
+  /// The case keys of [solid] (docs/case-file.md). poisson_ratio comes before the moduli: the
+  /// shear modulus row sets E = 2 G (1 + nu) from the ratio already read.
+  static const schema::Table<SolidParams>& table() {
+    using namespace schema;
+    using S = SolidParams;
+    static const Table<S> t{
+        "solid",
+        {number("density", &S::rho0, positive(), "kg/m^3",
+                "the mechanical density rho_s (MODEL.md: the paper's 30; example 3.1 needs "
+                "about rho_f)"),
+         number("poisson_ratio", &S::poisson_ratio, between(-1, 0.5, true, false), "", "nu"),
+         default_doc(number("youngs_modulus", &S::youngs_modulus, at_least(0), "Pa",
+                            "E, or give `shear_modulus` (not both); one is required with "
+                            "biofilm particles"),
+                     "none"),
+         default_doc(derived_number<S>(
+                         "shear_modulus",
+                         [](S& p, double G) { p.youngs_modulus = 2 * G * (1 + p.poisson_ratio); },
+                         [](const S& p) { return p.shear_modulus(); }, at_least(0), "Pa",
+                         "G; then E = 2 G (1 + nu)"),
+                     "from E"),
+         number("max_poisson_ratio", &S::max_poisson_ratio, between(0, 0.5, true, true), "",
+                "nu is clamped to this in K for 3D and plane strain, with a warning"),
+         choice("plane", &S::plane, {"plane_strain", "plane_stress"},
+                "2D closure (MODEL.md sec. 6)"),
+         number("alpha", &S::alpha, at_least(0), "",
+                "Monaghan artificial viscosity, linear (Eq. 32)"),
+         number("beta", &S::beta, at_least(0), "", "Monaghan artificial viscosity, quadratic"),
+         flag("artificial_stress", &S::artificial_stress, "Eqs. 33, 34"),
+         number("stress_epsilon", &S::stress_epsilon, at_least(0), "", "e of Eq. 33"),
+         integer("stress_exponent", &S::stress_exponent, between(1, 12), "", "n of Eq. 33"),
+         flag("correct_gradient", &S::correct_gradient,
+              "the corrected velocity gradient and stress divergence (docs/solid.md); false: the "
+              "paper's plain forms. With fluid in the case the divergence stays plain at "
+              "particles with a fluid neighbour unless `interface_divergence = \"corrected\"` "
+              "(docs/fsi.md). The total-Lagrangian solid always corrects F and L; false leaves "
+              "C0 out of its divergence"),
+         choice("formulation", &S::formulation, {"updated_lagrangian", "total_lagrangian"},
+                "where the solid's kernel sums are taken: the paper's current configuration "
+                "(with the artificial stress), or the configuration the particles were made in "
+                "(no artificial stress; docs/solid.md, \"Total-Lagrangian solid\")"),
+         number("hourglass", &S::hourglass, at_least(0), "",
+                "alpha of the total-Lagrangian solid's hourglass penalty (Ganzenmueller 2015)"),
+         default_doc(zero_means(number("h_over_dx", &S::h_over_dx, at_least(0), "",
+                                       "the total-Lagrangian solid's own smoothing length over "
+                                       "spacing, in [1, 3], for its sums and its step (refused "
+                                       "with the updated-Lagrangian solid, whose sums walk the "
+                                       "cell list); 0: the resolution's. A shorter h bends a "
+                                       "thin plate closer to the continuum (docs/solid.md)"),
+                                "the resolution's"),
+                     "the resolution's"),
+         choice("reference_pressure", &S::reference_pressure, {"hydrostatic", "none"},
+                "with fluid and gravity: each biofilm particle's p_ref is the fluid's hydrostatic "
+                "pressure at its current depth (re-evaluated every step as the particle moves), "
+                "ramped in with gravity (MODEL.md sec. 6)"),
+         choice("interface_divergence", &S::correct_at_interface, {"plain", "corrected"},
+                "the stress divergence at biofilm particles with a fluid neighbour: the plain "
+                "SPH sum (a pre-stressed block needs it), or the corrected one there too, for a "
+                "solid without reference pressure (docs/fsi.md, \"The wet rows\")")}};
+    return t;
   }
 };
 
@@ -326,8 +397,7 @@ struct JaumannStressRate {
   }
 };
 
-// --- State at the full step
-// -----------------------------------------------------------------------
+// --- State at the full step ----------------------------------------------------------------------
 
 /// P = f(t) p_ref + K (rho/rho0 - 1) for solid particles (Eq. 24 with sec. 6's reference
 /// pressure). p_ref is the hydrostatic load of the surrounding fluid, so it grows with the
@@ -531,8 +601,7 @@ struct ArtificialStressStage {
   }
 };
 
-// --- Momentum at the full step
-// ----------------------------------------------------------------------
+// --- Momentum at the full step -------------------------------------------------------------------
 
 /// Stress, artificial viscosity and artificial stress accelerations of solid particles, over
 /// solid neighbours and over wall neighbours carrying the solid's extrapolated stress.
@@ -642,8 +711,7 @@ struct PrescribedMotion {
   }
 };
 
-// --- Compiled passes and their stages
-// -------------------------------------------------------------
+// --- Compiled passes and their stages ------------------------------------------------------------
 
 template <kernels::Real T, int Dim>
 using SolidRatesView =

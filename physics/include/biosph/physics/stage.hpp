@@ -8,6 +8,7 @@
 #include "biosph/kernels/fields.hpp"
 #include "biosph/kernels/gather.hpp"
 #include "biosph/kernels/particle_buffer.hpp"
+#include "biosph/physics/fields.hpp"
 
 #include <array>
 #include <concepts>
