@@ -39,6 +39,7 @@ viscosity = 2.5e-3
 sound_speed = 12.5
 max_speed = 0.25
 depth = 0.5
+tait_exponent = 1.4
 viscous_form = "stress"
 initial_pressure = "hydrostatic"
 
@@ -183,6 +184,7 @@ TEST_CASE("case file: every documented key is read into its value") {
   CHECK(fluid.sound_speed == 12.5);
   CHECK(fluid.max_speed == 0.25);
   CHECK(fluid.depth == 0.5);
+  CHECK(fluid.gamma == 1.4);
   CHECK(fluid.viscous_form == physics::ViscousForm::stress);
   CHECK(c.forces.gravity == std::array<double, 3>{0, -9.81, 0.5});
   CHECK(c.forces.body_force == std::array<double, 3>{2e-4, 0, 0});

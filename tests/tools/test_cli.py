@@ -86,12 +86,28 @@ def main():
 
     r = run([exe, "--help"])
     check(r.returncode == 0 and "run" in r.stdout and "check" in r.stdout, "biosph --help")
-    for sub in ("run", "check", "info"):
+    for sub in ("run", "check", "keys", "info"):
         r = run([exe, sub, "--help"])
         check(r.returncode == 0 and "Usage" in r.stdout, f"biosph {sub} --help")
     r = run([exe, "info"])
     check(r.returncode == 0 and "SIMD instruction set" in r.stdout and "HDF5" in r.stdout,
           "biosph info names the SIMD set and the dependencies")
+    r = run([exe, "keys"])
+    check(r.returncode == 0 and "## fluid" in r.stdout and "| `viscosity` |" in r.stdout,
+          "biosph keys prints the key tables")
+    doc = os.path.join(a.work, "case-file.md")
+    with open(os.path.join(a.root, "docs/case-file.md")) as f:
+        text = f.read()
+    with open(doc, "w") as f:
+        f.write(text.replace("<!-- keys: run -->\n", "<!-- keys: run -->\n| stale |\n", 1))
+    r = run([exe, "keys", "--doc", doc])
+    check(r.returncode == 0 and "rewritten" in r.stdout and open(doc).read() == text,
+          "biosph keys --doc rewrites a stale table back to the build's")
+    with open(doc, "w") as f:
+        f.write(text.replace("<!-- keys: run -->", "<!-- keys: runn -->", 1))
+    r = run([exe, "keys", "--doc", doc])
+    check(r.returncode == 2 and "unknown section 'runn'" in r.stderr,
+          "biosph keys --doc refuses an unknown section and names it")
     r = run([exe, "frobnicate"])
     check(r.returncode == 2, f"an unknown command exits 2 (got {r.returncode})")
     r = run([exe, "run", "/nonexistent.toml"])

@@ -104,6 +104,8 @@ struct FluidParams {
          number("max_speed", &FluidParams::max_speed, at_least(0), "m/s",
                 "the expected largest flow speed U"),
          number("depth", &FluidParams::depth, at_least(0), "m", "the fluid depth H"),
+         number("tait_exponent", &FluidParams::gamma, at_least(1), "",
+                "gamma of the Tait law (Eq. 23)"),
          choice("viscous_form", &FluidParams::viscous_form, {"morris", "stress"},
                 "MODEL.md sec. 6; docs/fluid.md compares them"),
          choice("initial_pressure", &FluidParams::initial_pressure, {"zero", "hydrostatic"},
