@@ -41,7 +41,8 @@ if(NOT TARGET xtl)
   add_library(xtl INTERFACE IMPORTED GLOBAL)
 endif()
 find_package(TBB 2021 REQUIRED COMPONENTS tbb)
-find_package(Eigen3 3.4 REQUIRED NO_MODULE) # the solid's 2x2/3x3 eigen-decomposition
+find_package(Eigen3 3.4 REQUIRED NO_MODULE) # small eigen-decompositions, the nutrient's sparse solve
+find_package(CGAL 5 REQUIRED) # alpha shapes (the free surface, physics/src/surface_alpha.cpp)
 set(HDF5_PREFER_PARALLEL OFF)
 find_package(HDF5 REQUIRED COMPONENTS C)     # snapshots (io/)
 find_package(tomlplusplus 3 REQUIRED)        # case files (io/)

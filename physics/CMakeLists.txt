@@ -1,6 +1,7 @@
 # biosph::physics: stages and per-pair laws of MODEL.md. No TBB, no I/O. The pair passes are
 # compiled here, once, with the build's instruction set.
-add_library(biosph_physics src/fluid.cpp src/interface.cpp src/schema.cpp src/solid.cpp
+add_library(biosph_physics src/fluid.cpp src/interface.cpp src/nutrient.cpp src/nutrient_solve.cpp
+                           src/schema.cpp src/solid.cpp src/surface.cpp src/surface_alpha.cpp
                            src/total_lagrangian.cpp)
 add_library(biosph::physics ALIAS biosph_physics)
 set_target_properties(biosph_physics PROPERTIES EXPORT_NAME physics OUTPUT_NAME biosph_physics
@@ -8,7 +9,8 @@ set_target_properties(biosph_physics PROPERTIES EXPORT_NAME physics OUTPUT_NAME 
 target_include_directories(biosph_physics PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(biosph_physics PUBLIC biosph::kernels PRIVATE Eigen3::Eigen)
+# CGAL: the alpha shapes of src/surface_alpha.cpp only, private as Eigen is.
+target_link_libraries(biosph_physics PUBLIC biosph::kernels PRIVATE Eigen3::Eigen CGAL::CGAL)
 install(TARGETS biosph_physics EXPORT biosphTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})

@@ -28,7 +28,8 @@ doctest_discover_tests(test_physics ADD_LABELS 0 PROPERTIES LABELS physics)
 
 add_executable(test_verification kernels/main.cpp verification/test_fluid.cpp
                                  verification/test_solid.cpp verification/test_interface.cpp
-                                 verification/test_total_lagrangian.cpp)
+                                 verification/test_total_lagrangian.cpp
+                                 verification/test_nutrient.cpp)
 target_include_directories(test_verification PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(test_verification PRIVATE biosph::graph doctest::doctest)
 doctest_discover_tests(test_verification ADD_LABELS 0 PROPERTIES LABELS verification)

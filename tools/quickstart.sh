@@ -24,7 +24,7 @@ jobs=$(nproc)
 # Everything the project builds with or runs, from Debian 12 (TOOLCHAIN.md lists versions).
 packages=(cmake g++ ninja-build pkg-config clang-format ccache
   libeigen3-dev libtbb-dev libxsimd-dev libhdf5-dev libbenchmark-dev doctest-dev
-  libtomlplusplus-dev libcli11-dev libfmt-dev libspdlog-dev
+  libtomlplusplus-dev libcli11-dev libfmt-dev libspdlog-dev libcgal-dev
   python3 python3-matplotlib python3-h5py python3-numpy)
 
 install_missing() {

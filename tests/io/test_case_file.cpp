@@ -145,6 +145,19 @@ dx = 0.05
 shear_modulus = 1.0
 poisson_ratio = 0.5
 
+[nutrient]
+diffusivity = 2e-9
+max_uptake_rate = 5e-5
+half_saturation = 1e-3
+bulk_concentration = 2e-3
+yield = 0.5
+biomass = 25.0
+solver = "pseudo_time"
+tolerance = 1e-7
+max_iterations = 5000
+surface = "alpha_shape"
+alpha = 2.0
+
 [[geometry]]
 type = "half_ellipsoid"
 phase = "biofilm"
@@ -269,6 +282,19 @@ TEST_CASE("case file: every documented key is read into its value") {
   CHECK_FALSE(b.params<physics::SolidModule>().correct_at_interface); // the default
   CHECK(b.forces.damping == 0);
   REQUIRE(b.geometry.size() == 1);
+  const auto& n = b.params<physics::NutrientModule>();
+  CHECK(b.runs<physics::NutrientModule>());
+  CHECK(n.diffusivity == 2e-9);
+  CHECK(n.max_uptake_rate == 5e-5);
+  CHECK(n.half_saturation == 1e-3);
+  CHECK(n.bulk_concentration == 2e-3);
+  CHECK(n.yield == 0.5);
+  CHECK(n.biomass == 25);
+  CHECK(n.solver == physics::NutrientSolver::pseudo_time);
+  CHECK(n.tolerance == 1e-7);
+  CHECK(n.max_iterations == 5000);
+  CHECK(n.surface == physics::SurfaceMethod::alpha_shape);
+  CHECK(n.alpha == 2);
   CHECK(b.geometry[0].type == io::GeometryItem::Type::half_ellipsoid);
   CHECK(b.geometry[0].anchored);
   CHECK(b.geometry[0].axis == 1);

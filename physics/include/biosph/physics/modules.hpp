@@ -6,10 +6,11 @@
 #include "biosph/physics/fluid_module.hpp"
 #include "biosph/physics/interface_module.hpp"
 #include "biosph/physics/module.hpp"
+#include "biosph/physics/nutrient_module.hpp"
 #include "biosph/physics/solid_module.hpp"
 
 namespace biosph::physics {
 
-using Modules = ModuleSet<FluidModule, InterfaceModule, SolidModule>;
+using Modules = ModuleSet<FluidModule, InterfaceModule, SolidModule, NutrientModule>;
 
 } // namespace biosph::physics
