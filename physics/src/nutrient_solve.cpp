@@ -191,8 +191,12 @@ NutrientSolveReport solve_nutrient_direct(const kernels::CellList<T, Dim>& cells
     diagonal_slot[std::size_t(k)] = &A.coeffRef(k, k);
 
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
+  // Conjugate gradients with the diagonal (Jacobi) preconditioner: on example 3.3's colony of
+  // 24,000 particles it took 298 ms for the whole solve against 506 ms with an incomplete
+  // Cholesky factorisation (Morton order, made once) and 1388 ms with one made every Newton
+  // step in AMD order; LDLT's fill-in took 89 s (bench/bench_nutrient.cpp, docs/nutrient.md).
   Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper,
-                           Eigen::IncompleteCholesky<double>>
+                           Eigen::DiagonalPreconditioner<double>>
       cg;
   if (linear == LinearSolver::ldlt)
     ldlt.analyzePattern(A);

@@ -40,6 +40,12 @@ class ParticleSet {
     for_each_lattice_point(lower, n, dx, [&](const Vec& x) { push(x, v, phase, rho, dx, flags); });
   }
 
+  /// One particle at x, of density rho and mass rho dx^Dim (a body made point by point).
+  void add_point(const Vec& x, kernels::Phase phase, T rho, T dx, const Vec& v = {},
+                 std::uint8_t flags = 0) {
+    push(x, v, phase, rho, dx, flags);
+  }
+
   /// Lattice particles inside the half-ellipsoid sum_a ((x_a - c_a) / s_a)^2 <= 1 with
   /// x_axis >= c_axis: a dome on a base plane through the centre c (a biofilm colony on a
   /// wall). Points sit at c + (i + 1/2) dx on every axis, so the base layer is dx/2 above the

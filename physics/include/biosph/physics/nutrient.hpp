@@ -104,11 +104,10 @@ struct NutrientParams {
   }
 };
 
-/// sum_b V_b F_ab r^2 / (r^2 + eps) over a full support of lattice neighbours at spacing dx
-/// (b != a; F = W'(r)/r): what Eq. 4's weights add up to inside a body made on that lattice.
-template <kernels::Real T, int Dim>
-double full_support_weight(const kernels::SmoothingKernel<T, Dim>& kernel, double dx) {
-  const double h = double(kernel.h()), eps = 0.01 * h * h;
+/// sum over the lattice points b != a of spacing dx within the kernel's support of
+/// dx^Dim term(r^2, F(r)): a sum over a full support inside a body made on that lattice.
+template <kernels::Real T, int Dim, class Term>
+double lattice_support_sum(const kernels::SmoothingKernel<T, Dim>& kernel, double dx, Term&& term) {
   const int reach = int(std::ceil(double(kernel.support()) / dx));
   double sum = 0;
   std::array<int, 3> k{};
@@ -119,9 +118,18 @@ double full_support_weight(const kernels::SmoothingKernel<T, Dim>& kernel, doubl
         for (int d = 0; d < Dim; ++d)
           r2 += double(k[std::size_t(d)]) * double(k[std::size_t(d)]) * dx * dx;
         if (r2 > 0)
-          sum += std::pow(dx, Dim) * double(kernel(T(r2)).f) * r2 / (r2 + eps);
+          sum += std::pow(dx, Dim) * term(r2, double(kernel(T(r2)).f));
       }
   return sum;
+}
+
+/// sum_b V_b F_ab r^2 / (r^2 + eps) over a full lattice support (F = W'(r)/r): what Eq. 4's
+/// weights add up to inside a body made on that lattice.
+template <kernels::Real T, int Dim>
+double full_support_weight(const kernels::SmoothingKernel<T, Dim>& kernel, double dx) {
+  const double eps = 0.01 * double(kernel.h()) * double(kernel.h());
+  return lattice_support_sum(kernel, dx,
+                             [eps](double r2, double F) { return F * r2 / (r2 + eps); });
 }
 
 /// The pair evaluator of dc/dt (Eq. 17): the Laplacian over biofilm neighbours (V_b = 0 for any

@@ -33,7 +33,8 @@ struct NutrientSolveReport {
   bool converged = false;
 };
 
-/// The linear solver of the Newton steps (bench/bench_nutrient.cpp measures both).
+/// The linear solver of the Newton steps: conjugate gradients with the Jacobi preconditioner
+/// (the default), or a sparse LDLT factorisation (bench/bench_nutrient.cpp measures both).
 enum class LinearSolver { ldlt, cg };
 
 /// Sets NutrientBoundary: 1 at biofilm particles with fluid in their support (the
