@@ -104,17 +104,10 @@ double nutrient_residual(const kernels::CellList<T, Dim>& cells,
   const auto view = make_view<NutrientRateView<T, Dim>>(buf);
   nutrient_rate(cells, kernel, view, params, full_support_weight(kernel, dx),
                 kernels::Backend::simd, kernels::all_cells(cells));
-  const auto phase = buf.template span<f::PhaseTag>();
-  const auto boundary = buf.template span<field::NutrientBoundary>();
-  const auto rate = buf.template span<field::NutrientRate>();
-  const auto X = buf.template span<field::Biomass>();
-  double worst = 0, scale = 0;
-  for (std::size_t i = 0; i < buf.size(); ++i)
-    if (phase[i] == std::uint8_t(kernels::Phase::biofilm) && !boundary[i]) {
-      worst = std::max(worst, std::abs(double(rate[i])));
-      scale = std::max(scale, params.uptake(1.0, double(X[i])));
-    }
-  return scale > 0 ? worst / scale : worst;
+  const kernels::ParticleBuffer<T, Dim>& read = buf;
+  return nutrient_imbalance<T>(
+      read.template span<f::PhaseTag>(), read.template span<field::NutrientBoundary>(),
+      read.template span<field::NutrientRate>(), read.template span<field::Biomass>(), params);
 }
 
 template <kernels::Real T, int Dim>
@@ -194,7 +187,8 @@ NutrientSolveReport solve_nutrient_direct(const kernels::CellList<T, Dim>& cells
   // Conjugate gradients with the diagonal (Jacobi) preconditioner: on example 3.3's colony of
   // 24,000 particles it took 298 ms for the whole solve against 506 ms with an incomplete
   // Cholesky factorisation (Morton order, made once) and 1388 ms with one made every Newton
-  // step in AMD order; LDLT's fill-in took 89 s (bench/bench_nutrient.cpp, docs/nutrient.md).
+  // step in AMD order, each a build of its own timed by bench/bench_nutrient.cpp in turn within
+  // one hour (not one run: rough ratios); LDLT's fill-in took 89 s (docs/nutrient.md).
   Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper,
                            Eigen::DiagonalPreconditioner<double>>
       cg;

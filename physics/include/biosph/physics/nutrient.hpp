@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <span>
 
 namespace biosph::physics {
 
@@ -188,6 +189,23 @@ struct NutrientRateEval {
     rate[a] = T(params.diffusivity) * lap - params.uptake(c[a], biomass[a]);
   }
 };
+
+/// The largest |dc/dt| at a free biofilm particle over the largest q(1) there (the uptake at
+/// the bulk value): 0 at the quasi-steady state; the largest |dc/dt| itself where nothing is
+/// taken up. What nutrient_residual returns and the monitor's nutrient_residual column shows,
+/// from the rates of the last pass.
+template <kernels::Real T>
+double nutrient_imbalance(std::span<const std::uint8_t> phase,
+                          std::span<const std::uint8_t> boundary, std::span<const T> rate,
+                          std::span<const T> biomass, const NutrientParams& params) {
+  double worst = 0, scale = 0;
+  for (std::size_t i = 0; i < phase.size(); ++i)
+    if (phase[i] == std::uint8_t(kernels::Phase::biofilm) && !boundary[i]) {
+      worst = std::max(worst, std::abs(double(rate[i])));
+      scale = std::max(scale, params.uptake(1.0, double(biomass[i])));
+    }
+  return scale > 0 ? worst / scale : worst;
+}
 
 template <kernels::Real T, int Dim>
 using NutrientRateView =

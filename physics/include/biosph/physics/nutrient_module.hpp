@@ -111,12 +111,7 @@ struct NutrientModule {
       const auto rho = buf.template span<field::Density>();
       const auto c = buf.template span<field::NutrientRatio>();
       const auto X = buf.template span<field::Biomass>();
-      const auto boundary = buf.template span<field::NutrientBoundary>();
-      const T* rate = buf.template has<field::NutrientRate>()
-                          ? buf.template span<field::NutrientRate>().data()
-                          : nullptr;
       double volume = 0, sum = 0, low = std::numeric_limits<double>::infinity(), uptake = 0;
-      double worst = 0, scale = 0;
       for (std::size_t i = 0; i < buf.size(); ++i) {
         if (phase[i] != std::uint8_t(kernels::Phase::biofilm))
           continue;
@@ -125,15 +120,14 @@ struct NutrientModule {
         sum += V * double(c[i]);
         low = std::min(low, double(c[i]));
         uptake += V * p_.bulk_concentration * p_.uptake(double(c[i]), double(X[i]));
-        if (!boundary[i] && rate) {
-          worst = std::max(worst, std::abs(double(rate[i])));
-          scale = std::max(scale, p_.uptake(1.0, double(X[i])));
-        }
       }
       row.push_back(volume > 0 ? sum / volume : 0);
       row.push_back(volume > 0 ? low : 0);
       row.push_back(uptake);
-      row.push_back(scale > 0 ? worst / scale : 0);
+      row.push_back(buf.template has<field::NutrientRate>()
+                        ? nutrient_imbalance<T>(phase, buf.template span<field::NutrientBoundary>(),
+                                                buf.template span<field::NutrientRate>(), X, p_)
+                        : 0.0);
     }
 
    private:
